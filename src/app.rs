@@ -1,0 +1,141 @@
+//! The entry points the CLI calls: `play` (render a scene), `plan` (print its schedule) and
+//! `vem` (write its environment frames), as library functions so tests call them too.
+
+use crate::envmap::io::write_exr;
+use crate::envmap::source::load_frame;
+use crate::io::create_dir;
+use crate::resources::Resources;
+use crate::scene::Scene;
+use crate::schedule::Stage;
+use crate::systems::build_schedule;
+use crate::{Error, Result};
+use hecs::World;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Options of `play`.
+#[derive(Clone, Debug, Default)]
+pub struct PlayOptions {
+    /// Output folder; default the scene's `output.dir`, else `out/<scene name>`.
+    pub out: Option<PathBuf>,
+    /// Render only these frames (`[start, end)`); default all.
+    pub frames: Option<Range<u32>>,
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+}
+
+/// What a finished `play` leaves: the world and resources after the last system.
+pub struct Played {
+    /// Output folder.
+    pub out_dir: PathBuf,
+    /// The world (frames, samples, lights, meshes).
+    pub world: World,
+    /// The resources (timings, stats, reports).
+    pub resources: Resources,
+}
+
+/// The output folder of a scene when none is given.
+pub fn default_out_dir(scene: &Scene) -> PathBuf {
+    match &scene.file.output.dir {
+        Some(d) => PathBuf::from(d),
+        None => Path::new("out").join(scene.name()),
+    }
+}
+
+/// The schedule `play` would run, as text, without running it.
+pub fn plan(scene: &Scene) -> String {
+    let s = build_schedule(scene);
+    format!("scene {} (variant `{}`), {} frames\n{}", scene.path.display(), scene.variant, scene.file.environment.frame_count(), s.describe())
+}
+
+/// Render a scene: run its schedule and write its outputs.
+pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
+    let out_dir = opts.out.clone().unwrap_or_else(|| default_out_dir(&scene));
+    let frame_count = scene.file.environment.frame_count();
+    let frames = opts.frames.clone().unwrap_or(0..frame_count);
+    if frames.start >= frames.end || frames.end > frame_count {
+        return Err(Error::value(&scene.path, "--frames", format!("range {}..{} is empty or outside the VEM's 0..{frame_count}", frames.start, frames.end)));
+    }
+    create_dir(&out_dir)?;
+    let mut schedule = build_schedule(&scene);
+    let mut res = Resources::new(Arc::new(scene), out_dir.clone());
+    res.frames = frames.clone();
+    let mut plan = Vec::new();
+    for (stage, name) in [(Stage::Preprocess, "preprocess"), (Stage::PerFrame, "per_frame"), (Stage::Finish, "finish")] {
+        let systems = match stage {
+            Stage::Preprocess => &schedule.preprocess,
+            Stage::PerFrame => &schedule.per_frame,
+            Stage::Finish => &schedule.finish,
+        };
+        plan.extend(systems.iter().map(|s| (name.to_string(), s.name().to_string(), s.params())));
+    }
+    res.reports.insert("plan".into(), serde_json::to_value(plan).unwrap_or_default());
+    let mut world = World::new();
+    let bar = if opts.progress {
+        let b = indicatif::ProgressBar::new((frames.end - frames.start) as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} frames  {elapsed} (eta {eta})")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b.set_message("preprocess");
+        Some(b)
+    } else {
+        None
+    };
+    schedule.run_preprocess(&mut world, &mut res)?;
+    if let Some(b) = &bar {
+        b.set_message("frames");
+    }
+    for t in frames {
+        schedule.run_frame(&mut world, &mut res, t)?;
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+    }
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    schedule.run_finish(&mut world, &mut res)?;
+    Ok(Played { out_dir, world, resources: res })
+}
+
+/// A text table of what a run did and what it cost.
+pub fn summary(p: &Played) -> String {
+    let r = &p.resources;
+    let n = r.stats.shadow_rays.len().max(1) as f64;
+    let frames = r.frames.end - r.frames.start;
+    let shade = r.timings.per_frame_of("shade_tiles");
+    let rays: u64 = r.stats.shadow_rays.iter().sum();
+    let mean_lights = r.stats.lights_active.iter().map(|&x| x as f64).sum::<f64>() / r.stats.lights_active.len().max(1) as f64;
+    let mut s = String::new();
+    s.push_str(&format!("{:<24}{:>12}\n", "system", "seconds"));
+    for (name, secs) in &r.timings.preprocess {
+        s.push_str(&format!("{:<24}{:>12.3}\n", name, secs));
+    }
+    for (name, v) in &r.timings.per_frame {
+        s.push_str(&format!("{:<24}{:>12.3}   ({:.1} ms/frame)\n", name, v.iter().sum::<f64>(), 1e3 * v.iter().sum::<f64>() / v.len().max(1) as f64));
+    }
+    for (name, secs) in &r.timings.finish {
+        s.push_str(&format!("{:<24}{:>12.3}\n", name, secs));
+    }
+    s.push_str(&format!("frames {frames}, samples {}, lights {}, lights alive per frame {mean_lights:.1}\n", r.stats.samples, r.stats.lights));
+    if rays > 0 && shade > 0.0 {
+        s.push_str(&format!("shadow rays {rays} ({:.0} per frame), {:.2} M rays/s in shade_tiles\n", rays as f64 / n, rays as f64 / shade / 1e6));
+    }
+    s.push_str(&format!("output: {}\n", p.out_dir.display()));
+    s
+}
+
+/// Write every frame of the scene's VEM as `dir/NNNN.exr`; returns the paths.
+pub fn write_vem(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>> {
+    create_dir(dir)?;
+    let mut paths = Vec::new();
+    for t in 0..scene.file.environment.frame_count() {
+        let map = load_frame(&scene.file.environment, &scene.assets, t)?;
+        let p = dir.join(format!("{t:04}.exr"));
+        write_exr(&p, map.width, map.height, &map.texels)?;
+        paths.push(p);
+    }
+    Ok(paths)
+}

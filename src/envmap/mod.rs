@@ -1,0 +1,127 @@
+//! Lat-long environment maps: the mapping between directions and texels, lookup, and the
+//! sampling distribution, plus the sources a video environment map (VEM) is made from.
+//!
+//! Convention (DESIGN §3, Mitsuba 3's `envmap` with identity transform): a unit direction
+//! `d = (x, y, z)` maps to `u = fract(atan2(x, −z) / 2π)`, `v = acos(y) / π`; texel
+//! `(i, j) = (⌊u·W⌋, ⌊v·H⌋)`, row 0 at the zenith. Texels are constant (no filtering).
+
+pub mod distribution;
+pub mod io;
+pub mod sky;
+pub mod source;
+
+use glam::{Vec2, Vec3};
+use std::f64::consts::PI;
+
+pub use distribution::Distribution2D;
+
+/// One lat-long HDR frame: `width × height` linear RGB texels, row-major, row 0 at the zenith.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvMap {
+    /// Texels per row (azimuth), ≥ 1.
+    pub width: usize,
+    /// Rows (polar angle), ≥ 1.
+    pub height: usize,
+    /// Linear RGB radiance, `texels[j * width + i]`.
+    pub texels: Vec<Vec3>,
+}
+
+impl EnvMap {
+    /// A map of constant radiance `c`.
+    pub fn constant(width: usize, height: usize, c: Vec3) -> Self {
+        EnvMap { width, height, texels: vec![c; width * height] }
+    }
+
+    /// Radiance of texel `(i, j)`.
+    #[inline]
+    pub fn texel(&self, i: usize, j: usize) -> Vec3 {
+        self.texels[j * self.width + i]
+    }
+
+    /// Radiance `L(d)` seen along unit direction `d` (piecewise constant per texel).
+    #[inline]
+    pub fn lookup(&self, d: Vec3) -> Vec3 {
+        let (i, j) = texel_of(dir_to_uv(d), self.width, self.height);
+        self.texel(i, j)
+    }
+
+    /// The index of the first texel that is NaN, infinite or negative, if any.
+    pub fn first_invalid(&self) -> Option<usize> {
+        self.texels.iter().position(|c| !(c.is_finite() && c.min_element() >= 0.0))
+    }
+}
+
+/// `(u, v)` in [0, 1)² of a unit direction (DESIGN §3).
+#[inline]
+pub fn dir_to_uv(d: Vec3) -> Vec2 {
+    let (x, y, z) = (d.x as f64, d.y as f64, d.z as f64);
+    let mut u = x.atan2(-z) / (2.0 * PI);
+    u -= u.floor();
+    let v = y.clamp(-1.0, 1.0).acos() / PI;
+    Vec2::new(u as f32, v as f32)
+}
+
+/// Unit direction of `(u, v)`: `θ = vπ`, `φ = 2πu`, `d = (sinθ sinφ, cosθ, −sinθ cosφ)`.
+#[inline]
+pub fn uv_to_dir(u: f64, v: f64) -> Vec3 {
+    let (st, ct) = (v * PI).sin_cos();
+    let (sp, cp) = (u * 2.0 * PI).sin_cos();
+    Vec3::new((st * sp) as f32, ct as f32, (-st * cp) as f32)
+}
+
+/// Texel `(i, j)` holding `uv`, clamped into the map.
+#[inline]
+pub fn texel_of(uv: Vec2, width: usize, height: usize) -> (usize, usize) {
+    let i = ((uv.x * width as f32) as usize).min(width - 1);
+    let j = ((uv.y * height as f32) as usize).min(height - 1);
+    (i, j)
+}
+
+/// Direction through the centre of texel `(i, j)`.
+#[inline]
+pub fn texel_center_dir(i: usize, j: usize, width: usize, height: usize) -> Vec3 {
+    uv_to_dir((i as f64 + 0.5) / width as f64, (j as f64 + 0.5) / height as f64)
+}
+
+/// Solid angle (sr) of a texel in row `j`: `(2π/W)(cos θ_top − cos θ_bottom)`.
+#[inline]
+pub fn texel_solid_angle(j: usize, width: usize, height: usize) -> f64 {
+    let t0 = PI * j as f64 / height as f64;
+    let t1 = PI * (j + 1) as f64 / height as f64;
+    2.0 * PI / width as f64 * (t0.cos() - t1.cos())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axis_directions_map_as_documented() {
+        // −Z is the centre column's left edge: u = 0; +X at u = 1/4; +Z at u = 1/2; −X at 3/4.
+        let close = |a: Vec2, b: (f32, f32)| (a.x - b.0).abs() < 1e-6 && (a.y - b.1).abs() < 1e-6;
+        assert!(close(dir_to_uv(Vec3::new(0.0, 0.0, -1.0)), (0.0, 0.5)));
+        assert!(close(dir_to_uv(Vec3::X), (0.25, 0.5)));
+        assert!(close(dir_to_uv(Vec3::Z), (0.5, 0.5)));
+        assert!(close(dir_to_uv(-Vec3::X), (0.75, 0.5)));
+        assert!(dir_to_uv(Vec3::Y).y.abs() < 1e-6);
+        assert!((dir_to_uv(-Vec3::Y).y - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn uv_round_trip() {
+        for k in 0..200 {
+            let u = (k as f64 * 0.618_033_988_7).fract();
+            let v = 0.01 + 0.98 * (k as f64 * 0.414_213_562).fract();
+            let uv = dir_to_uv(uv_to_dir(u, v));
+            assert!((uv.x as f64 - u).abs() < 1e-5 || (uv.x as f64 - u).abs() > 1.0 - 1e-5);
+            assert!((uv.y as f64 - v).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn texel_solid_angles_sum_to_sphere() {
+        let (w, h) = (7, 5);
+        let total: f64 = (0..h).map(|j| w as f64 * texel_solid_angle(j, w, h)).sum();
+        assert!((total - 4.0 * PI).abs() < 1e-12);
+    }
+}

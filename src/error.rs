@@ -1,0 +1,85 @@
+//! Error types of the library. Every error names the file, field or line it is about.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong between reading a scene and writing its last frame.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The scene file is not valid RON for the scene format (syntax, unknown field, wrong type).
+    /// `message` keeps ron's `line:col` position.
+    #[error("{path}:{message}")]
+    SceneSyntax {
+        /// The scene file.
+        path: PathBuf,
+        /// ron's message, starting with `line:col`.
+        message: String,
+    },
+    /// The scene parsed but a value is out of range or inconsistent.
+    #[error("{path}: field `{field}`: {message}")]
+    SceneValue {
+        /// The scene file.
+        path: PathBuf,
+        /// Dotted path of the offending field, e.g. `camera.fov_y`.
+        field: String,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// An image file (EXR, HDR, PNG, GIF) could not be decoded or encoded.
+    #[error("{path}: {message}")]
+    Image {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// An OBJ file could not be loaded.
+    #[error("{path}: OBJ: {message}")]
+    Obj {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// A value that must be finite was NaN or infinite; it is never written to an output.
+    #[error("non-finite value in {what}")]
+    NonFinite {
+        /// Where the value was found.
+        what: String,
+    },
+    /// A system failed for a reason of its own.
+    #[error("system `{system}`: {message}")]
+    System {
+        /// The system's name as in the schedule.
+        system: &'static str,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// Result with the library's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// An I/O error about `path`.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io { path: path.into(), source }
+    }
+
+    /// An image error about `path`.
+    pub fn image(path: impl Into<PathBuf>, message: impl ToString) -> Self {
+        Error::Image { path: path.into(), message: message.to_string() }
+    }
+
+    /// An out-of-range scene value.
+    pub fn value(path: impl Into<PathBuf>, field: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::SceneValue { path: path.into(), field: field.into(), message: message.into() }
+    }
+}

@@ -1,0 +1,85 @@
+//! Triangle meshes: built-in primitives and OBJ files, turned into one plain-data [`Mesh`]
+//! per scene entry.
+
+pub mod obj;
+pub mod primitives;
+
+use crate::scene::{Assets, GeometryConfig};
+use crate::Result;
+use glam::Vec3;
+
+/// A triangle soup with per-triangle albedo and optional per-corner shading normals.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    /// Triangle corners (world space), counter-clockwise seen from the front.
+    pub triangles: Vec<[Vec3; 3]>,
+    /// Lambertian albedo (linear RGB in [0, 1]) per triangle.
+    pub albedo: Vec<Vec3>,
+    /// Per-corner unit normals for smooth shading; `None` means flat normals.
+    pub normals: Option<Vec<[Vec3; 3]>>,
+}
+
+impl Mesh {
+    /// Number of triangles.
+    pub fn len(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// True when the mesh has no triangles.
+    pub fn is_empty(&self) -> bool {
+        self.triangles.is_empty()
+    }
+
+    /// Append a triangle of one albedo.
+    pub fn push(&mut self, tri: [Vec3; 3], albedo: Vec3) {
+        self.triangles.push(tri);
+        self.albedo.push(albedo);
+    }
+
+    /// Append the quad `a b c d` (counter-clockwise) as two triangles.
+    pub fn push_quad(&mut self, [a, b, c, d]: [Vec3; 4], albedo: Vec3) {
+        self.push([a, b, c], albedo);
+        self.push([a, c, d], albedo);
+    }
+
+    /// Drop triangles of zero area or non-finite corners (they cannot be hit and have no
+    /// normal); returns how many were dropped.
+    pub fn drop_degenerate(&mut self) -> usize {
+        let keep: Vec<bool> = self.triangles.iter().map(|t| {
+            let n = (t[1] - t[0]).cross(t[2] - t[0]);
+            t.iter().all(|v| v.is_finite()) && n.length_squared() > 0.0 && n.is_finite()
+        }).collect();
+        let before = self.triangles.len();
+        let mut k = 0;
+        self.triangles.retain(|_| { k += 1; keep[k - 1] });
+        let mut k = 0;
+        self.albedo.retain(|_| { k += 1; keep[k - 1] });
+        if let Some(n) = &mut self.normals {
+            let mut k = 0;
+            n.retain(|_| { k += 1; keep[k - 1] });
+        }
+        before - self.triangles.len()
+    }
+}
+
+/// Build the mesh of one scene geometry entry; also returns how many degenerate triangles
+/// were dropped.
+pub fn load(g: &GeometryConfig, assets: &Assets) -> Result<(Mesh, usize)> {
+    let mut mesh = match g {
+        GeometryConfig::Obj { path, albedo, scale, translate, smooth } => {
+            obj::load(assets, path, albedo.map(Vec3::from), *scale, Vec3::from(*translate), *smooth)?
+        }
+        GeometryConfig::Plane { center, normal, size, albedo } => {
+            primitives::plane(Vec3::from(*center), Vec3::from(*normal), *size, Vec3::from(*albedo))
+        }
+        GeometryConfig::Quad { corner, edge_u, edge_v, albedo } => {
+            primitives::quad(Vec3::from(*corner), Vec3::from(*edge_u), Vec3::from(*edge_v), Vec3::from(*albedo))
+        }
+        GeometryConfig::Sphere { center, radius, albedo, segments } => {
+            primitives::sphere(Vec3::from(*center), *radius, *segments, Vec3::from(*albedo))
+        }
+        GeometryConfig::Box { min, max, albedo } => primitives::cuboid(Vec3::from(*min), Vec3::from(*max), Vec3::from(*albedo)),
+    };
+    let dropped = mesh.drop_degenerate();
+    Ok((mesh, dropped))
+}

@@ -1,0 +1,39 @@
+//! # dibl-ecs
+//!
+//! Dynamic image-based lighting with spatio-temporal light clustering, as a data-oriented
+//! ECS-style CPU renderer. A video environment map (VEM) is importance-sampled frame by
+//! frame; the samples become virtual directional lights, either one frame each (the
+//! per-frame baseline) or clustered over space, luminance and time into lights that
+//! persist across frames (the paper's method). Shading is tile-based with shadow rays.
+//!
+//! The crate is split like the pipeline it runs:
+//! - [`components`] and [`resources`]: the plain data that lives in a [`hecs::World`] and
+//!   beside it;
+//! - [`schedule`]: the ordered list of systems a scene asks for, in three stages;
+//! - [`scene`]: the RON scene format, parsed strictly and then validated;
+//! - [`envmap`], [`geometry`], [`camera`], [`color`], [`rng`], [`io`]: the framework's
+//!   shared machinery;
+//! - [`systems`]: the systems themselves, one folder per family (see `systems/mod.rs`);
+//! - [`app`]: `play`, `plan` and `vem`, the entry points the CLI calls.
+//!
+//! Conventions (lat-long mapping, pdfs, camera) are those of `DESIGN.md` §3.
+#![warn(missing_docs)]
+
+pub mod accel;
+pub mod app;
+pub mod camera;
+pub mod color;
+pub mod components;
+pub mod envmap;
+pub mod error;
+pub mod geometry;
+pub mod io;
+pub mod resources;
+pub mod rng;
+pub mod scene;
+pub mod schedule;
+
+#[path = "../systems/mod.rs"]
+pub mod systems;
+
+pub use error::{Error, Result};

@@ -1,0 +1,174 @@
+//! Resources: typed singletons beside the [`hecs::World`] (hecs has none built in).
+//!
+//! A system reads and writes the `World` and one `Resources`; systems never call each other.
+
+use crate::accel::Accel;
+use crate::camera::Camera;
+use crate::scene::Scene;
+use glam::{Vec3, Vec3A};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// Everything the systems share that is not a component.
+pub struct Resources {
+    /// The validated scene, with its selected schedule.
+    pub scene: Arc<Scene>,
+    /// The camera (static in this version).
+    pub camera: Camera,
+    /// Number of frames of the VEM.
+    pub frame_count: u32,
+    /// Frames the per-frame stage renders (a shard may render a sub-range).
+    pub frames: std::ops::Range<u32>,
+    /// The frame the per-frame stage is at.
+    pub frame: u32,
+    /// Output folder.
+    pub out_dir: PathBuf,
+    /// Ray-tracing acceleration structure, present only when the scene has geometry.
+    pub accel: Option<Accel>,
+    /// Primary hits, computed once for the static camera.
+    pub gbuffer: Option<GBuffer>,
+    /// The lights alive in the current frame, in id order.
+    pub active: ActiveLights,
+    /// The current frame's linear RGB image, row-major.
+    pub framebuffer: Vec<Vec3>,
+    /// 8-bit RGBA previews of the frames rendered so far, for the GIF.
+    pub previews: Vec<Vec<u8>>,
+    /// Counters and per-frame statistics.
+    pub stats: Stats,
+    /// Wall time of every system run.
+    pub timings: Timings,
+    /// Free-form per-system reports (e.g. clustering iterations), copied into `run.json`.
+    pub reports: BTreeMap<String, serde_json::Value>,
+    /// Files written, in order.
+    pub written: Vec<PathBuf>,
+}
+
+impl Resources {
+    /// Resources for `scene`, writing to `out_dir`, rendering every frame.
+    pub fn new(scene: Arc<Scene>, out_dir: PathBuf) -> Resources {
+        let camera = Camera::new(&scene.file.camera);
+        let frame_count = scene.file.environment.frame_count();
+        Resources {
+            camera,
+            frame_count,
+            frames: 0..frame_count,
+            frame: 0,
+            out_dir,
+            accel: None,
+            gbuffer: None,
+            active: ActiveLights::default(),
+            framebuffer: vec![Vec3::ZERO; camera.pixel_count()],
+            previews: Vec::new(),
+            stats: Stats::default(),
+            timings: Timings::default(),
+            reports: BTreeMap::new(),
+            written: Vec::new(),
+            scene,
+        }
+    }
+}
+
+/// The lights alive in the current frame as parallel arrays, sorted by light id, with the
+/// radiance that applies in this frame. Written by activation, read by shading.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ActiveLights {
+    /// Light ids, ascending.
+    pub ids: Vec<u32>,
+    /// Unit directions towards the lights.
+    pub dirs: Vec<Vec3A>,
+    /// Radiance weights this frame (see [`crate::components::Sample::weight`]).
+    pub radiance: Vec<Vec3>,
+}
+
+impl ActiveLights {
+    /// Number of active lights.
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    /// True when no light is alive.
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
+    }
+
+    /// Remove every light.
+    pub fn clear(&mut self) {
+        self.ids.clear();
+        self.dirs.clear();
+        self.radiance.clear();
+    }
+}
+
+/// Primary-ray hits of every pixel, for a static camera.
+#[derive(Clone, Debug, Default)]
+pub struct GBuffer {
+    /// One entry per pixel, row-major.
+    pub pixels: Vec<PrimaryHit>,
+    /// Number of pixels that hit geometry.
+    pub hits: usize,
+}
+
+/// What the ray through a pixel centre sees.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PrimaryHit {
+    /// The ray left the scene: the pixel shows the environment in `dir`.
+    Miss {
+        /// Unit ray direction.
+        dir: Vec3,
+    },
+    /// The ray hit a surface.
+    Hit {
+        /// Shadow-ray origin: the hit point moved off the surface along `normal`.
+        origin: Vec3A,
+        /// Unit shading normal, facing the viewer.
+        normal: Vec3A,
+        /// `albedo / π`: the Lambertian BRDF.
+        brdf: Vec3,
+    },
+}
+
+/// Counters and per-frame statistics for `run.json` and the summary.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Stats {
+    /// Samples drawn over the sequence.
+    pub samples: u64,
+    /// Lights made.
+    pub lights: u64,
+    /// Lights alive in each rendered frame.
+    pub lights_active: Vec<u32>,
+    /// Shadow rays traced in each rendered frame.
+    pub shadow_rays: Vec<u64>,
+    /// Primary rays traced.
+    pub primary_rays: u64,
+    /// Triangles in the acceleration structure.
+    pub triangles: u64,
+}
+
+/// Wall time of each system, seconds.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Timings {
+    /// `(system, seconds)` of the preprocess stage, in run order.
+    pub preprocess: Vec<(String, f64)>,
+    /// Per system of the per-frame stage, the seconds of each frame.
+    pub per_frame: BTreeMap<String, Vec<f64>>,
+    /// `(system, seconds)` of the finish stage.
+    pub finish: Vec<(String, f64)>,
+}
+
+impl Timings {
+    /// Total seconds of the preprocess stage.
+    pub fn preprocess_total(&self) -> f64 {
+        self.preprocess.iter().map(|(_, s)| s).sum()
+    }
+
+    /// Total seconds of the per-frame stage over all frames.
+    pub fn per_frame_total(&self) -> f64 {
+        self.per_frame.values().flatten().sum()
+    }
+
+    /// Total seconds of `system` in the per-frame stage.
+    pub fn per_frame_of(&self, system: &str) -> f64 {
+        self.per_frame.get(system).map(|v| v.iter().sum()).unwrap_or(0.0)
+    }
+}

@@ -1,0 +1,319 @@
+//! Raw scene types, exactly as written in RON. Every struct denies unknown fields.
+//!
+//! ```ron
+//! Scene(
+//!     name: "tiny",
+//!     camera: (eye: (0, 1, 5), target: (0, 1, 0), fov_y: 40, width: 64, height: 64),
+//!     geometry: [ Sphere(center: (0, 1, 0), radius: 1, albedo: (0.5, 0.5, 0.5)) ],
+//!     environment: Constant(radiance: (1, 1, 1)),
+//!     schedule: (sampler: Importance(samples: 64), clusterer: PerFrame),
+//! )
+//! ```
+
+use crate::color::ToneMap;
+use crate::systems::{clustering::ClustererConfig, sampling::SamplerConfig, shading::ShadingConfig};
+use serde::{Deserialize, Serialize};
+
+/// A 3-vector as written in RON: `(x, y, z)`.
+pub type V3 = [f32; 3];
+
+/// The whole scene file.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[serde(rename = "Scene")]
+pub struct SceneFile {
+    /// Name; the default output folder is `out/<name>/`.
+    pub name: String,
+    /// The pinhole camera (static).
+    pub camera: CameraConfig,
+    /// Meshes and primitives; empty means only the environment is seen (no BVH is built).
+    #[serde(default)]
+    pub geometry: Vec<GeometryConfig>,
+    /// The video environment map.
+    pub environment: EnvironmentConfig,
+    /// What is written and how previews look.
+    #[serde(default)]
+    pub output: OutputConfig,
+    /// The default schedule (variant `default`).
+    pub schedule: ScheduleConfig,
+    /// Named alternative schedules, selected with `play --variant NAME`.
+    #[serde(default)]
+    pub variants: Vec<VariantConfig>,
+}
+
+/// Pinhole camera. Image x grows to the viewer's right, y downward; pixel centres at +0.5.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraConfig {
+    /// Eye position (world units).
+    pub eye: V3,
+    /// Point looked at.
+    pub target: V3,
+    /// Up vector (need not be orthogonal to the view direction); default +Y.
+    #[serde(default = "up")]
+    pub up: V3,
+    /// Vertical field of view, degrees, in (0, 180).
+    pub fov_y: f32,
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+}
+
+fn up() -> V3 {
+    [0.0, 1.0, 0.0]
+}
+
+/// A mesh file or a built-in primitive. Albedo is linear RGB in [0, 1], Lambertian.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum GeometryConfig {
+    /// A Wavefront OBJ (triangulated on load). Albedo is the scene's, else the MTL's `Kd`, else 0.8.
+    Obj {
+        /// Path relative to the scene file.
+        path: String,
+        /// Overrides every material's `Kd`.
+        #[serde(default)]
+        albedo: Option<V3>,
+        /// Uniform scale applied first.
+        #[serde(default = "one")]
+        scale: f32,
+        /// Translation applied after scaling.
+        #[serde(default)]
+        translate: V3,
+        /// Interpolate the file's vertex normals (if it has them) instead of flat normals.
+        #[serde(default)]
+        smooth: bool,
+    },
+    /// A square of side `size` centred at `center`, facing `normal`.
+    Plane {
+        /// Centre.
+        center: V3,
+        /// Normal (normalised on load).
+        normal: V3,
+        /// Side length (world units).
+        size: f32,
+        /// Albedo.
+        albedo: V3,
+    },
+    /// The parallelogram `corner + s·edge_u + t·edge_v`, s, t ∈ [0, 1].
+    Quad {
+        /// One corner.
+        corner: V3,
+        /// First edge.
+        edge_u: V3,
+        /// Second edge.
+        edge_v: V3,
+        /// Albedo.
+        albedo: V3,
+    },
+    /// A UV sphere tessellated into `segments × segments/2` quads.
+    Sphere {
+        /// Centre.
+        center: V3,
+        /// Radius (world units).
+        radius: f32,
+        /// Albedo.
+        albedo: V3,
+        /// Segments around the equator (≥ 3).
+        #[serde(default = "sphere_segments")]
+        segments: u32,
+    },
+    /// An axis-aligned box.
+    Box {
+        /// Minimum corner.
+        min: V3,
+        /// Maximum corner.
+        max: V3,
+        /// Albedo.
+        albedo: V3,
+    },
+}
+
+fn one() -> f32 {
+    1.0
+}
+fn sphere_segments() -> u32 {
+    48
+}
+
+/// The video environment map (VEM): where its lat-long frames come from.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum EnvironmentConfig {
+    /// Numbered EXR or HDR files: `pattern` with a run of `#` replaced by the zero-padded
+    /// frame number, for file numbers `start..=end`. VEM frame 0 is file `start`.
+    Sequence {
+        /// e.g. `"vem/sky_####.exr"`, relative to the scene file.
+        pattern: String,
+        /// First file number.
+        start: u32,
+        /// Last file number (inclusive).
+        end: u32,
+    },
+    /// One static map: a single frame.
+    Static {
+        /// An `.exr` or `.hdr` file, relative to the scene file.
+        path: String,
+    },
+    /// A static map rotated about +Y: frame t is turned by `turns · 360° · t / frames`.
+    Rotating {
+        /// An `.exr` or `.hdr` file.
+        path: String,
+        /// Number of frames.
+        frames: u32,
+        /// Whole turns over the sequence.
+        #[serde(default = "one")]
+        turns: f32,
+    },
+    /// Preetham's analytic sky with a sun disc moving along `sun_path`.
+    SunSky {
+        /// Map width (texels).
+        width: u32,
+        /// Map height (texels).
+        height: u32,
+        /// Number of frames.
+        frames: u32,
+        /// Key positions `(azimuth°, elevation°)`, linearly interpolated over the frames.
+        /// Azimuth is the lat-long φ: 0 towards −Z, 90 towards +X.
+        sun_path: Vec<(f32, f32)>,
+        /// Atmospheric turbidity, in [1.7, 10].
+        #[serde(default = "turbidity")]
+        turbidity: f32,
+        /// Sun disc angular diameter, degrees (the real sun: 0.53).
+        #[serde(default = "sun_diameter")]
+        sun_diameter: f32,
+        /// Sun disc luminance over zenith sky luminance.
+        #[serde(default = "sun_to_sky")]
+        sun_to_sky: f32,
+        /// Zenith sky luminance (scales everything).
+        #[serde(default = "one")]
+        scale: f32,
+        /// Ground radiance below the horizon, as a fraction of the zenith's.
+        #[serde(default = "ground_albedo")]
+        ground_albedo: f32,
+    },
+    /// A constant environment (the white furnace), one frame unless `frames` says otherwise.
+    Constant {
+        /// Radiance in every direction.
+        radiance: V3,
+        /// Map width (texels).
+        #[serde(default = "const_w")]
+        width: u32,
+        /// Map height (texels).
+        #[serde(default = "const_h")]
+        height: u32,
+        /// Number of frames.
+        #[serde(default = "one_u32")]
+        frames: u32,
+    },
+}
+
+fn turbidity() -> f32 {
+    3.0
+}
+fn sun_diameter() -> f32 {
+    0.53
+}
+fn sun_to_sky() -> f32 {
+    1.0e5
+}
+fn ground_albedo() -> f32 {
+    0.2
+}
+fn const_w() -> u32 {
+    64
+}
+fn const_h() -> u32 {
+    32
+}
+fn one_u32() -> u32 {
+    1
+}
+
+impl EnvironmentConfig {
+    /// Number of frames in the VEM.
+    pub fn frame_count(&self) -> u32 {
+        match self {
+            EnvironmentConfig::Sequence { start, end, .. } => end.saturating_sub(*start) + 1,
+            EnvironmentConfig::Static { .. } => 1,
+            EnvironmentConfig::Rotating { frames, .. }
+            | EnvironmentConfig::SunSky { frames, .. }
+            | EnvironmentConfig::Constant { frames, .. } => *frames,
+        }
+    }
+}
+
+/// An output file kind.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Format {
+    /// `frames/NNNN.exr`, linear RGB f32.
+    Exr,
+    /// `frames/NNNN.png`, exposed, tone-mapped, sRGB 8-bit.
+    Png,
+    /// `preview.gif`, the PNG frames as an animation.
+    Gif,
+}
+
+/// What `play` writes and how previews look.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputConfig {
+    /// Output folder relative to the working directory; default `out/<scene name>`.
+    #[serde(default)]
+    pub dir: Option<String>,
+    /// Files to write.
+    #[serde(default = "formats")]
+    pub formats: Vec<Format>,
+    /// Preview exposure, stops (PNG/GIF = linear × 2^exposure, tone-mapped).
+    #[serde(default)]
+    pub exposure: f32,
+    /// Preview tone map.
+    #[serde(default = "tone_map")]
+    pub tone_map: ToneMap,
+    /// GIF frame delay, milliseconds.
+    #[serde(default = "gif_delay")]
+    pub gif_delay_ms: u32,
+}
+
+fn formats() -> Vec<Format> {
+    vec![Format::Exr, Format::Png, Format::Gif]
+}
+fn tone_map() -> ToneMap {
+    ToneMap::Aces
+}
+fn gif_delay() -> u32 {
+    80
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        OutputConfig { dir: None, formats: formats(), exposure: 0.0, tone_map: tone_map(), gif_delay_ms: gif_delay() }
+    }
+}
+
+/// Which systems run and with what parameters.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScheduleConfig {
+    /// Seed of every random stream.
+    #[serde(default)]
+    pub seed: u64,
+    /// How each frame's environment is sampled.
+    pub sampler: SamplerConfig,
+    /// How samples become lights.
+    pub clusterer: ClustererConfig,
+    /// How frames are shaded.
+    #[serde(default)]
+    pub shading: ShadingConfig,
+}
+
+/// A named alternative schedule.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VariantConfig {
+    /// Name for `--variant` (not `default`).
+    pub name: String,
+    /// The schedule.
+    pub schedule: ScheduleConfig,
+}

@@ -1,0 +1,227 @@
+//! Range checks of a parsed scene. Each failure names the dotted field path and the rule.
+
+use super::file::*;
+
+/// A failed check: `(field path, message)`.
+pub type Invalid = (String, String);
+
+/// Largest image or map side accepted, pixels.
+pub const MAX_SIDE: u32 = 1 << 15;
+
+fn fail<T>(field: impl Into<String>, message: impl Into<String>) -> Result<T, Invalid> {
+    Err((field.into(), message.into()))
+}
+
+/// Check `x` is finite.
+pub fn finite(field: &str, x: f32) -> Result<(), Invalid> {
+    if x.is_finite() {
+        Ok(())
+    } else {
+        fail(field, format!("must be finite, got {x}"))
+    }
+}
+
+/// Check `x > 0` and finite.
+pub fn positive(field: &str, x: f32) -> Result<(), Invalid> {
+    if x.is_finite() && x > 0.0 {
+        Ok(())
+    } else {
+        fail(field, format!("must be a finite number > 0, got {x}"))
+    }
+}
+
+/// Check `x ≥ 0` and finite.
+pub fn non_negative(field: &str, x: f32) -> Result<(), Invalid> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(())
+    } else {
+        fail(field, format!("must be a finite number ≥ 0, got {x}"))
+    }
+}
+
+/// Check every component is finite.
+pub fn finite3(field: &str, v: V3) -> Result<(), Invalid> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        fail(field, format!("must be finite, got {v:?}"))
+    }
+}
+
+/// Check a non-zero finite vector.
+pub fn direction(field: &str, v: V3) -> Result<(), Invalid> {
+    finite3(field, v)?;
+    if glam::Vec3::from(v).length_squared() > 0.0 {
+        Ok(())
+    } else {
+        fail(field, "must be a non-zero vector")
+    }
+}
+
+/// Check an albedo in [0, 1]³.
+pub fn albedo(field: &str, v: V3) -> Result<(), Invalid> {
+    if v.iter().all(|x| (0.0..=1.0).contains(x)) {
+        Ok(())
+    } else {
+        fail(field, format!("albedo components must be in [0, 1], got {v:?}"))
+    }
+}
+
+/// Check an integer count in `[lo, hi]`.
+pub fn count(field: &str, n: u64, lo: u64, hi: u64) -> Result<(), Invalid> {
+    if (lo..=hi).contains(&n) {
+        Ok(())
+    } else {
+        fail(field, format!("must be in [{lo}, {hi}], got {n}"))
+    }
+}
+
+/// Validate a whole scene file.
+pub fn validate(f: &SceneFile) -> Result<(), Invalid> {
+    if f.name.is_empty() || f.name.contains(['/', '\\']) {
+        return fail("name", "must be non-empty and contain no path separators");
+    }
+    camera(&f.camera)?;
+    for (k, g) in f.geometry.iter().enumerate() {
+        geometry(&format!("geometry[{k}]"), g)?;
+    }
+    environment(&f.environment)?;
+    finite("output.exposure", f.output.exposure)?;
+    if f.output.exposure.abs() > 64.0 {
+        return fail("output.exposure", format!("must be within ±64 stops, got {}", f.output.exposure));
+    }
+    count("output.gif_delay_ms", f.output.gif_delay_ms as u64, 1, 60_000)?;
+    schedule("schedule", &f.schedule)?;
+    let mut names = std::collections::BTreeSet::new();
+    for (k, v) in f.variants.iter().enumerate() {
+        let field = format!("variants[{k}]");
+        if v.name.is_empty() || v.name == "default" || !names.insert(v.name.as_str()) {
+            return fail(format!("{field}.name"), format!("`{}` must be non-empty, unique and not `default`", v.name));
+        }
+        schedule(&format!("{field}.schedule"), &v.schedule)?;
+    }
+    Ok(())
+}
+
+fn camera(c: &CameraConfig) -> Result<(), Invalid> {
+    finite3("camera.eye", c.eye)?;
+    finite3("camera.target", c.target)?;
+    direction("camera.up", c.up)?;
+    let fwd = glam::Vec3::from(c.target) - glam::Vec3::from(c.eye);
+    if fwd.length_squared() == 0.0 {
+        return fail("camera.target", "must differ from camera.eye");
+    }
+    if fwd.normalize().cross(glam::Vec3::from(c.up).normalize()).length() < 1e-6 {
+        return fail("camera.up", "must not be parallel to the view direction");
+    }
+    if !(c.fov_y > 0.0 && c.fov_y < 180.0) {
+        return fail("camera.fov_y", format!("must be in (0, 180) degrees, got {}", c.fov_y));
+    }
+    count("camera.width", c.width as u64, 1, MAX_SIDE as u64)?;
+    count("camera.height", c.height as u64, 1, MAX_SIDE as u64)
+}
+
+fn geometry(field: &str, g: &GeometryConfig) -> Result<(), Invalid> {
+    match g {
+        GeometryConfig::Obj { path, albedo: a, scale, translate, .. } => {
+            if path.is_empty() {
+                return fail(format!("{field}.path"), "must not be empty");
+            }
+            if let Some(a) = a {
+                albedo(&format!("{field}.albedo"), *a)?;
+            }
+            positive(&format!("{field}.scale"), *scale)?;
+            finite3(&format!("{field}.translate"), *translate)
+        }
+        GeometryConfig::Plane { center, normal, size, albedo: a } => {
+            finite3(&format!("{field}.center"), *center)?;
+            direction(&format!("{field}.normal"), *normal)?;
+            positive(&format!("{field}.size"), *size)?;
+            albedo(&format!("{field}.albedo"), *a)
+        }
+        GeometryConfig::Quad { corner, edge_u, edge_v, albedo: a } => {
+            finite3(&format!("{field}.corner"), *corner)?;
+            direction(&format!("{field}.edge_u"), *edge_u)?;
+            direction(&format!("{field}.edge_v"), *edge_v)?;
+            albedo(&format!("{field}.albedo"), *a)
+        }
+        GeometryConfig::Sphere { center, radius, albedo: a, segments } => {
+            finite3(&format!("{field}.center"), *center)?;
+            positive(&format!("{field}.radius"), *radius)?;
+            count(&format!("{field}.segments"), *segments as u64, 3, 4096)?;
+            albedo(&format!("{field}.albedo"), *a)
+        }
+        GeometryConfig::Box { min, max, albedo: a } => {
+            finite3(&format!("{field}.min"), *min)?;
+            finite3(&format!("{field}.max"), *max)?;
+            if (0..3).any(|k| min[k] >= max[k]) {
+                return fail(format!("{field}.max"), format!("must exceed min in every axis: min {min:?}, max {max:?}"));
+            }
+            albedo(&format!("{field}.albedo"), *a)
+        }
+    }
+}
+
+fn environment(e: &EnvironmentConfig) -> Result<(), Invalid> {
+    const F: &str = "environment";
+    match e {
+        EnvironmentConfig::Sequence { pattern, start, end } => {
+            if !pattern.contains('#') {
+                return fail(format!("{F}.pattern"), format!("`{pattern}` has no run of `#` for the frame number"));
+            }
+            if end < start {
+                return fail(format!("{F}.end"), format!("frame range is reversed: start {start} > end {end}"));
+            }
+            count(&format!("{F}.end"), (end - start) as u64 + 1, 1, 1_000_000)
+        }
+        EnvironmentConfig::Static { path } => {
+            if path.is_empty() {
+                return fail(format!("{F}.path"), "must not be empty");
+            }
+            Ok(())
+        }
+        EnvironmentConfig::Rotating { frames, turns, .. } => {
+            count(&format!("{F}.frames"), *frames as u64, 1, 1_000_000)?;
+            finite(&format!("{F}.turns"), *turns)
+        }
+        EnvironmentConfig::SunSky { width, height, frames, sun_path, turbidity, sun_diameter, sun_to_sky, scale, ground_albedo } => {
+            count(&format!("{F}.width"), *width as u64, 1, MAX_SIDE as u64)?;
+            count(&format!("{F}.height"), *height as u64, 1, MAX_SIDE as u64)?;
+            count(&format!("{F}.frames"), *frames as u64, 1, 1_000_000)?;
+            if sun_path.is_empty() {
+                return fail(format!("{F}.sun_path"), "needs at least one (azimuth, elevation) key");
+            }
+            for (k, (az, el)) in sun_path.iter().enumerate() {
+                finite(&format!("{F}.sun_path[{k}].0"), *az)?;
+                if !(-90.0..=90.0).contains(el) {
+                    return fail(format!("{F}.sun_path[{k}].1"), format!("elevation must be in [-90, 90], got {el}"));
+                }
+            }
+            if !(1.7..=10.0).contains(turbidity) {
+                return fail(format!("{F}.turbidity"), format!("must be in [1.7, 10], got {turbidity}"));
+            }
+            positive(&format!("{F}.sun_diameter"), *sun_diameter)?;
+            if *sun_diameter > 20.0 {
+                return fail(format!("{F}.sun_diameter"), format!("must be ≤ 20 degrees, got {sun_diameter}"));
+            }
+            non_negative(&format!("{F}.sun_to_sky"), *sun_to_sky)?;
+            positive(&format!("{F}.scale"), *scale)?;
+            non_negative(&format!("{F}.ground_albedo"), *ground_albedo)
+        }
+        EnvironmentConfig::Constant { radiance, width, height, frames } => {
+            finite3(&format!("{F}.radiance"), *radiance)?;
+            if radiance.iter().any(|x| *x < 0.0) {
+                return fail(format!("{F}.radiance"), "must be ≥ 0");
+            }
+            count(&format!("{F}.width"), *width as u64, 1, MAX_SIDE as u64)?;
+            count(&format!("{F}.height"), *height as u64, 1, MAX_SIDE as u64)?;
+            count(&format!("{F}.frames"), *frames as u64, 1, 1_000_000)
+        }
+    }
+}
+
+fn schedule(field: &str, s: &ScheduleConfig) -> Result<(), Invalid> {
+    s.sampler.validate(&format!("{field}.sampler"))?;
+    s.clusterer.validate(&format!("{field}.clusterer"))?;
+    s.shading.validate(&format!("{field}.shading"))
+}

@@ -1,0 +1,5 @@
+//! The activation family: per frame, selects the lights alive at `t`.
+
+mod activate;
+
+pub use activate::ActivateLights;

@@ -1,0 +1,35 @@
+//! `load_geometry`: spawns one [`MeshInstance`] per entry of the scene's `geometry` list.
+
+use crate::components::MeshInstance;
+use crate::geometry;
+use crate::resources::Resources;
+use crate::schedule::System;
+use crate::Result;
+use hecs::World;
+use std::sync::Arc;
+
+/// Loads OBJ files and builds primitives; degenerate triangles are dropped and counted.
+pub struct LoadGeometry;
+
+impl System for LoadGeometry {
+    fn name(&self) -> &'static str {
+        "load_geometry"
+    }
+
+    fn params(&self) -> String {
+        "source=scene.geometry".into()
+    }
+
+    fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
+        let scene = res.scene.clone();
+        let (mut triangles, mut dropped) = (0, 0);
+        for (k, g) in scene.file.geometry.iter().enumerate() {
+            let (mesh, d) = geometry::load(g, &scene.assets)?;
+            triangles += mesh.len();
+            dropped += d;
+            world.spawn((MeshInstance { index: k as u32, mesh: Arc::new(mesh) },));
+        }
+        res.reports.insert(self.name().into(), serde_json::json!({ "triangles": triangles, "degenerate_dropped": dropped }));
+        Ok(())
+    }
+}

@@ -1,0 +1,68 @@
+//! `write_frame` — writes the current framebuffer as `frames/NNNN.exr` and
+//! `frames/NNNN.png` (the formats the scene's `output.formats` lists) and keeps an 8-bit
+//! preview for the GIF. PNG = linear × 2^exposure, tone-mapped, sRGB-encoded.
+
+use crate::color::to_srgb8;
+use crate::envmap::io::write_exr;
+use crate::io::{create_dir, write_atomic};
+use crate::resources::Resources;
+use crate::schedule::System;
+use crate::{Error, Result};
+use hecs::World;
+use std::path::{Path, PathBuf};
+
+/// Writes the current frame.
+pub struct WriteFrame {
+    /// Write `frames/NNNN.exr`.
+    pub exr: bool,
+    /// Write `frames/NNNN.png`.
+    pub png: bool,
+    /// Keep the 8-bit preview in [`Resources::previews`] for the GIF.
+    pub keep_preview: bool,
+}
+
+/// `dir/frames/NNNN.ext` for frame `t`.
+pub fn frame_path(dir: &Path, t: u32, ext: &str) -> PathBuf {
+    dir.join("frames").join(format!("{t:04}.{ext}"))
+}
+
+impl System for WriteFrame {
+    fn name(&self) -> &'static str {
+        "write_frame"
+    }
+
+    fn params(&self) -> String {
+        format!("exr={} png={} preview={}", self.exr, self.png, self.keep_preview)
+    }
+
+    fn run(&mut self, _world: &mut World, res: &mut Resources) -> Result<()> {
+        let (w, h) = (res.camera.width, res.camera.height);
+        let t = res.frame;
+        if let Some(k) = res.framebuffer.iter().position(|c| !c.is_finite()) {
+            return Err(Error::NonFinite { what: format!("frame {t}, pixel ({}, {}): {}", k % w as usize, k / w as usize, res.framebuffer[k]) });
+        }
+        create_dir(&res.out_dir.join("frames"))?;
+        if self.exr {
+            let p = frame_path(&res.out_dir, t, "exr");
+            write_exr(&p, w as usize, h as usize, &res.framebuffer)?;
+            res.written.push(p);
+        }
+        if !(self.png || self.keep_preview) {
+            return Ok(());
+        }
+        let out = &res.scene.file.output;
+        let rgb: Vec<u8> = res.framebuffer.iter().flat_map(|&c| to_srgb8(c, out.exposure, out.tone_map)).collect();
+        if self.png {
+            let p = frame_path(&res.out_dir, t, "png");
+            write_atomic(&p, |tmp| {
+                image::save_buffer_with_format(tmp, &rgb, w, h, image::ExtendedColorType::Rgb8, image::ImageFormat::Png)
+                    .map_err(|e| Error::image(&p, e))
+            })?;
+            res.written.push(p);
+        }
+        if self.keep_preview {
+            res.previews.push(rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,17 @@
+//! The output family: frames as EXR and PNG, the GIF preview and `run.json`. Every file
+//! is written atomically (temporary file, then rename), and a frame with a NaN or infinite
+//! pixel is an error, never a file.
+//!
+//! | system | stage | writes |
+//! |---|---|---|
+//! | `write_frame` | per frame | `frames/NNNN.exr` (linear f32 RGB), `frames/NNNN.png` (exposure, tone map, sRGB) |
+//! | `write_gif` | finish | `preview.gif` |
+//! | `write_run_report` | finish | `run.json` |
+
+mod frames;
+mod gif;
+mod report;
+
+pub use frames::{frame_path, WriteFrame};
+pub use gif::WriteGif;
+pub use report::{peak_memory_bytes, RunReport, WriteRunReport};

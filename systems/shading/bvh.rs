@@ -1,0 +1,32 @@
+//! `build_bvh` — builds the acceleration structure over every mesh, in scene order.
+//! Scheduled only when the scene has geometry. No parameters.
+
+use crate::accel::Accel;
+use crate::components::MeshInstance;
+use crate::resources::Resources;
+use crate::schedule::System;
+use crate::Result;
+use hecs::World;
+use std::sync::Arc;
+
+/// Builds [`Accel`] from the [`MeshInstance`]s.
+pub struct BuildBvh;
+
+impl System for BuildBvh {
+    fn name(&self) -> &'static str {
+        "build_bvh"
+    }
+
+    fn params(&self) -> String {
+        "builder=obvhs CWBVH medium_build".into()
+    }
+
+    fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
+        let mut meshes: Vec<(u32, Arc<crate::geometry::Mesh>)> =
+            world.query::<&MeshInstance>().iter().map(|m| (m.index, m.mesh.clone())).collect();
+        meshes.sort_by_key(|m| m.0);
+        res.accel = Accel::build(meshes.iter().map(|m| m.1.as_ref()));
+        res.stats.triangles = res.accel.as_ref().map_or(0, |a| a.triangles.len() as u64);
+        Ok(())
+    }
+}

@@ -1,0 +1,76 @@
+//! `trace_primary` — one ray through each pixel centre, once for the static camera; the
+//! hits form the [`GBuffer`] every frame reuses. Without geometry every pixel is a miss
+//! and no ray is traced. No parameters.
+
+use crate::resources::{GBuffer, PrimaryHit, Resources};
+use crate::schedule::System;
+use crate::Result;
+use glam::{Vec3, Vec3A};
+use hecs::World;
+use rayon::prelude::*;
+use std::f32::consts::FRAC_1_PI;
+
+/// Traces the primary rays into the G-buffer.
+pub struct TracePrimary;
+
+impl System for TracePrimary {
+    fn name(&self) -> &'static str {
+        "trace_primary"
+    }
+
+    fn params(&self) -> String {
+        "pixel centres, static camera".into()
+    }
+
+    fn run(&mut self, _world: &mut World, res: &mut Resources) -> Result<()> {
+        let cam = res.camera;
+        let accel = res.accel.as_ref();
+        let (w, h) = (cam.width as usize, cam.height as usize);
+        let eye = Vec3A::from(cam.eye);
+        let pixels: Vec<PrimaryHit> = (0..w * h)
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|k| {
+                let dir = cam.ray_dir((k % w) as f32 + 0.5, (k / w) as f32 + 0.5);
+                let Some((accel, hit)) = accel.and_then(|a| a.intersect(eye, dir.into()).map(|h| (a, h))) else {
+                    return PrimaryHit::Miss { dir };
+                };
+                let d = Vec3A::from(dir);
+                let p = eye + hit.t * d;
+                // Two-sided: the geometric normal faces the viewer.
+                let mut ng = accel.geometric_normal(hit.triangle);
+                if ng.dot(d) > 0.0 {
+                    ng = -ng;
+                }
+                let normal = match accel.normals[hit.triangle] {
+                    Some(ns) => {
+                        let tri = &accel.triangles[hit.triangle];
+                        let b = barycentric(p, tri.v0, tri.v1, tri.v2);
+                        let n = Vec3A::from(b.x * ns[0] + b.y * ns[1] + b.z * ns[2]).normalize_or_zero();
+                        if n == Vec3A::ZERO { ng } else if n.dot(ng) < 0.0 { -n } else { n }
+                    }
+                    None => ng,
+                };
+                let origin = p + ng * accel.offset_scale(p);
+                PrimaryHit::Hit { origin, normal, brdf: accel.albedo[hit.triangle] * FRAC_1_PI }
+            })
+            .collect();
+        let hits = pixels.iter().filter(|p| matches!(p, PrimaryHit::Hit { .. })).count();
+        res.stats.primary_rays = if accel.is_some() { (w * h) as u64 } else { 0 };
+        res.gbuffer = Some(GBuffer { pixels, hits });
+        Ok(())
+    }
+}
+
+/// Barycentric weights of `p` (assumed in the triangle's plane) for corners `a b c`.
+fn barycentric(p: Vec3A, a: Vec3A, b: Vec3A, c: Vec3A) -> Vec3 {
+    let (v0, v1, v2) = (b - a, c - a, p - a);
+    let (d00, d01, d11, d20, d21) = (v0.dot(v0), v0.dot(v1), v1.dot(v1), v2.dot(v0), v2.dot(v1));
+    let den = d00 * d11 - d01 * d01;
+    if den == 0.0 {
+        return Vec3::new(1.0, 0.0, 0.0);
+    }
+    let v = (d11 * d20 - d01 * d21) / den;
+    let w = (d00 * d21 - d01 * d20) / den;
+    Vec3::new(1.0 - v - w, v, w)
+}

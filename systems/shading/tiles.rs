@@ -1,0 +1,129 @@
+//! `shade_tiles` — tile-based direct lighting from the active lights.
+//!
+//! | parameter | type | default | effect |
+//! |---|---|---|---|
+//! | `tile_size` | u32 | 16 | tile side in pixels (unit of parallel work) |
+//! | `shadows` | bool | `true` | trace an any-hit shadow ray per (pixel, light) with `n·ω > 0` |
+//!
+//! ```ron
+//! shading: Tiles(tile_size: 16, shadows: true),
+//! ```
+//!
+//! A surface pixel gets `Lo = (albedo/π) · Σ_j c_j · max(0, n·ω_j) · V(x, ω_j)` (paper Eq. 2
+//! with the lights' weights); a miss shows the current frame's environment `L(d, t)`.
+//! Within a tile the loop runs light by light over the tile's pixels, so consecutive
+//! shadow rays share a direction and walk the same BVH nodes; each pixel still sums its
+//! lights in id order, so the image does not depend on the thread count.
+
+use crate::accel::Accel;
+use crate::components::EnvFrame;
+use crate::envmap::EnvMap;
+use crate::resources::{ActiveLights, GBuffer, PrimaryHit, Resources};
+use crate::schedule::System;
+use crate::{Error, Result};
+use glam::{Vec3, Vec3A};
+use hecs::World;
+use rayon::prelude::*;
+
+/// Shades the current frame into the framebuffer.
+pub struct ShadeTiles {
+    /// Tile side, pixels.
+    pub tile_size: u32,
+    /// Trace shadow rays.
+    pub shadows: bool,
+}
+
+impl System for ShadeTiles {
+    fn name(&self) -> &'static str {
+        "shade_tiles"
+    }
+
+    fn params(&self) -> String {
+        format!("tile_size={} shadows={}", self.tile_size, self.shadows)
+    }
+
+    fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
+        let t = res.frame;
+        let env = world
+            .query::<&EnvFrame>()
+            .iter()
+            .find(|f| f.index == t)
+            .map(|f| f.map.clone())
+            .ok_or_else(|| Error::System { system: "shade_tiles", message: format!("no environment frame {t}") })?;
+        let gbuffer = res.gbuffer.as_ref().ok_or_else(|| Error::System { system: "shade_tiles", message: "trace_primary did not run".into() })?;
+        let accel = if self.shadows { res.accel.as_ref() } else { None };
+        let (w, h) = (res.camera.width as usize, res.camera.height as usize);
+        let rays = shade_frame(gbuffer, &env, &res.active, accel, w, h, self.tile_size as usize, &mut res.framebuffer);
+        res.stats.shadow_rays.push(rays);
+        Ok(())
+    }
+}
+
+/// Shade a `w × h` frame into `out` (row-major) from the G-buffer, the environment for
+/// misses and the active lights; with `accel`, lights are shadow-tested. Returns the number
+/// of shadow rays traced.
+#[allow(clippy::too_many_arguments)]
+pub fn shade_frame(gbuffer: &GBuffer, env: &EnvMap, lights: &ActiveLights, accel: Option<&Accel>, w: usize, h: usize, tile: usize, out: &mut [Vec3]) -> u64 {
+    let tile = tile.max(1);
+    let (tx, ty) = (w.div_ceil(tile), h.div_ceil(tile));
+    let tiles: Vec<(Vec<Vec3>, u64)> = (0..tx * ty)
+        .into_par_iter()
+        .map(|k| {
+            let (x0, y0) = ((k % tx) * tile, (k / tx) * tile);
+            let (x1, y1) = ((x0 + tile).min(w), (y0 + tile).min(h));
+            shade_tile(gbuffer, env, lights, accel, w, (x0, y0, x1, y1))
+        })
+        .collect();
+    let mut rays = 0;
+    for (k, (pixels, r)) in tiles.into_iter().enumerate() {
+        rays += r;
+        let (x0, y0) = ((k % tx) * tile, (k / tx) * tile);
+        let x1 = (x0 + tile).min(w);
+        for (row, chunk) in pixels.chunks(x1 - x0).enumerate() {
+            let start = (y0 + row) * w + x0;
+            out[start..start + chunk.len()].copy_from_slice(chunk);
+        }
+    }
+    rays
+}
+
+fn shade_tile(gbuffer: &GBuffer, env: &EnvMap, lights: &ActiveLights, accel: Option<&Accel>, w: usize, (x0, y0, x1, y1): (usize, usize, usize, usize)) -> (Vec<Vec3>, u64) {
+    // The tile's surface points, gathered once so the light loop runs over a dense array.
+    let mut points: Vec<(usize, Vec3A, Vec3A)> = Vec::new();
+    let mut pixels = Vec::with_capacity((x1 - x0) * (y1 - y0));
+    for y in y0..y1 {
+        for x in x0..x1 {
+            match gbuffer.pixels[y * w + x] {
+                PrimaryHit::Miss { dir } => pixels.push(env.lookup(dir)),
+                PrimaryHit::Hit { origin, normal, .. } => {
+                    points.push((pixels.len(), origin, normal));
+                    pixels.push(Vec3::ZERO);
+                }
+            }
+        }
+    }
+    let mut irradiance = vec![Vec3::ZERO; points.len()];
+    let mut rays = 0u64;
+    for (dir, radiance) in lights.dirs.iter().zip(&lights.radiance) {
+        for (k, &(_, origin, normal)) in points.iter().enumerate() {
+            let cos = normal.dot(*dir);
+            if cos <= 0.0 {
+                continue;
+            }
+            if let Some(a) = accel {
+                rays += 1;
+                if a.occluded(origin, *dir) {
+                    continue;
+                }
+            }
+            irradiance[k] += *radiance * cos;
+        }
+    }
+    for (k, &(p, _, _)) in points.iter().enumerate() {
+        let y = y0 + p / (x1 - x0);
+        let x = x0 + p % (x1 - x0);
+        let PrimaryHit::Hit { brdf, .. } = gbuffer.pixels[y * w + x] else { unreachable!() };
+        pixels[p] = brdf * irradiance[k];
+    }
+    (pixels, rays)
+}
