@@ -1,0 +1,109 @@
+//! `play` end to end: valid EXR, PNG, GIF and run.json; identical bytes for any thread count;
+//! errors exit 2 with a message and leave no partial files.
+
+use crate::common::temp_dir;
+use std::path::Path;
+use std::process::Command;
+
+const TINY: &str = r#"Scene(
+    name: "tiny",
+    camera: (eye: (4.0, 3.0, 6.0), target: (0.0, 0.5, 0.0), fov_y: 40.0, width: 40, height: 30),
+    geometry: [
+        Plane(center: (0.0, 0.0, 0.0), normal: (0.0, 1.0, 0.0), size: 20.0, albedo: (0.5, 0.5, 0.5)),
+        Box(min: (-1.0, 0.0, -1.0), max: (1.0, 1.5, 1.0), albedo: (0.7, 0.3, 0.2)),
+    ],
+    environment: SunSky(width: 64, height: 32, frames: 4, sun_path: [(90.0, 20.0), (200.0, 40.0)]),
+    output: (exposure: -3.0),
+    schedule: (seed: 2, sampler: Importance(samples: 32), clusterer: PerFrame),
+)"#;
+
+fn dibl(args: &[&str], threads: &str) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_dibl-ecs")).args(args).env("RAYON_NUM_THREADS", threads).output().unwrap()
+}
+
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir.join("frames"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()))
+        .collect();
+    v.push(("preview.gif".into(), std::fs::read(dir.join("preview.gif")).unwrap()));
+    v.sort();
+    v
+}
+
+#[test]
+fn play_writes_valid_outputs_identically_for_1_and_2_threads() {
+    let dir = temp_dir("play");
+    let scene = dir.join("tiny.ron");
+    std::fs::write(&scene, TINY).unwrap();
+    let (o1, o2) = (dir.join("t1"), dir.join("t2"));
+    for (out, threads) in [(&o1, "1"), (&o2, "2")] {
+        let r = dibl(&["play", scene.to_str().unwrap(), "--out", out.to_str().unwrap()], threads);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    }
+    let (f1, f2) = (files(&o1), files(&o2));
+    assert_eq!(f1.len(), 4 * 2 + 1);
+    for (a, b) in f1.iter().zip(&f2) {
+        assert_eq!(a.0, b.0);
+        assert!(a.1 == b.1, "{} differs between 1 and 2 threads", a.0);
+    }
+    // Each file decodes, at the right size, with finite values.
+    let exr = dibl_ecs::envmap::io::decode_env(&o1.join("frames/0002.exr"), &std::fs::read(o1.join("frames/0002.exr")).unwrap(), 1 << 20).unwrap();
+    assert_eq!((exr.width, exr.height), (40, 30));
+    assert!(exr.texels.iter().all(|c| c.is_finite()) && exr.texels.iter().any(|c| c.x > 0.0));
+    let png = image::open(o1.join("frames/0003.png")).unwrap();
+    assert_eq!((png.width(), png.height()), (40, 30));
+    let gif = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(std::fs::File::open(o1.join("preview.gif")).unwrap())).unwrap();
+    use image::AnimationDecoder;
+    assert_eq!(gif.into_frames().count(), 4);
+    let run: serde_json::Value = serde_json::from_slice(&std::fs::read(o1.join("run.json")).unwrap()).unwrap();
+    assert_eq!(run["frame_count"], 4);
+    assert_eq!(run["stats"]["lights_active"].as_array().unwrap().len(), 4);
+    assert!(run["shadow_rays_total"].as_u64().unwrap() > 0);
+    assert!(run["timings"]["per_frame"]["shade_tiles"].as_array().unwrap().len() == 4);
+    assert!(run["plan"].as_array().unwrap().iter().any(|p| p[1] == "sample_importance"));
+    // No temporary files are left behind.
+    assert!(std::fs::read_dir(o1.join("frames")).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().ends_with(".tmp")));
+}
+
+#[test]
+fn bad_scene_exits_2_with_located_message_and_writes_nothing() {
+    let dir = temp_dir("badplay");
+    let scene = dir.join("bad.ron");
+    std::fs::write(&scene, TINY.replace("fov_y", "fovy")).unwrap();
+    let out = dir.join("out");
+    let r = dibl(&["play", scene.to_str().unwrap(), "--out", out.to_str().unwrap()], "2");
+    assert_eq!(r.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.starts_with("error: ") && err.contains("bad.ron:3:") && err.contains("fovy"), "{err}");
+    assert!(!out.exists());
+    let r = dibl(&["play", dir.join("missing.ron").to_str().unwrap()], "2");
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("missing.ron"));
+}
+
+#[test]
+fn plan_lists_only_what_the_scene_needs() {
+    let dir = temp_dir("plan");
+    let lit = dir.join("lit.ron");
+    std::fs::write(&lit, TINY).unwrap();
+    let r = dibl(&["plan", lit.to_str().unwrap()], "1");
+    let text = String::from_utf8_lossy(&r.stdout);
+    for s in ["load_environment", "sample_importance", "cluster_per_frame", "build_bvh", "activate_lights", "shade_tiles", "write_gif"] {
+        assert!(text.contains(s), "{s} missing from\n{text}");
+    }
+    // No geometry: no BVH, no lights; no Gif format: no write_gif.
+    let bare = dir.join("bare.ron");
+    let bare_text = r#"Scene(name: "bare", camera: (eye: (0.0, 0.0, 1.0), target: (0.0, 0.0, 0.0), fov_y: 40.0, width: 8, height: 8),
+        environment: SunSky(width: 16, height: 8, frames: 2, sun_path: [(90.0, 20.0)]), output: (formats: [Png]),
+        schedule: (sampler: Importance(samples: 4), clusterer: PerFrame))"#;
+    std::fs::write(&bare, bare_text).unwrap();
+    let r = dibl(&["plan", bare.to_str().unwrap()], "1");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = String::from_utf8_lossy(&r.stdout);
+    for s in ["build_bvh", "sample_importance", "activate_lights", "write_gif", "load_geometry"] {
+        assert!(!text.contains(s), "{s} scheduled without need:\n{text}");
+    }
+    assert!(text.contains("shade_tiles") && text.contains("trace_primary"));
+}
