@@ -7,7 +7,7 @@ use crate::io::create_dir;
 use crate::resources::Resources;
 use crate::scene::Scene;
 use crate::schedule::Stage;
-use crate::systems::build_schedule;
+use crate::systems::{build_schedule, RunOptions};
 use crate::{Error, Result};
 use hecs::World;
 use std::ops::Range;
@@ -23,6 +23,14 @@ pub struct PlayOptions {
     pub frames: Option<Range<u32>>,
     /// Show a progress bar on stderr.
     pub progress: bool,
+    /// Render from this light file instead of sampling and clustering.
+    pub lights: Option<PathBuf>,
+}
+
+impl PlayOptions {
+    fn run_options(&self) -> RunOptions {
+        RunOptions { lights: self.lights.clone() }
+    }
 }
 
 /// What a finished `play` leaves: the world and resources after the last system.
@@ -44,8 +52,8 @@ pub fn default_out_dir(scene: &Scene) -> PathBuf {
 }
 
 /// The schedule `play` would run, as text, without running it.
-pub fn plan(scene: &Scene) -> String {
-    let s = build_schedule(scene);
+pub fn plan(scene: &Scene, opts: &PlayOptions) -> String {
+    let s = build_schedule(scene, &opts.run_options());
     format!("scene {} (variant `{}`), {} frames\n{}", scene.path.display(), scene.variant, scene.file.environment.frame_count(), s.describe())
 }
 
@@ -58,7 +66,7 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
         return Err(Error::value(&scene.path, "--frames", format!("range {}..{} is empty or outside the VEM's 0..{frame_count}", frames.start, frames.end)));
     }
     create_dir(&out_dir)?;
-    let mut schedule = build_schedule(&scene);
+    let mut schedule = build_schedule(&scene, &opts.run_options());
     let mut res = Resources::new(Arc::new(scene), out_dir.clone());
     res.frames = frames.clone();
     let mut plan = Vec::new();

@@ -29,6 +29,9 @@ enum Command {
         /// Render only frames A..B (B exclusive).
         #[arg(long, value_parser = parse_range)]
         frames: Option<std::ops::Range<u32>>,
+        /// Render from a saved light file (lights.ron) instead of sampling and clustering.
+        #[arg(long)]
+        lights: Option<PathBuf>,
         /// Print the schedule and exit without rendering.
         #[arg(long)]
         plan: bool,
@@ -71,18 +74,19 @@ fn load(scene: Option<&Path>, variant: Option<&str>) -> Result<Scene> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Play { scene, out, variant, frames, plan } => {
+        Command::Play { scene, out, variant, frames, lights, plan } => {
             let s = load(scene.as_deref(), variant.as_deref())?;
+            let opts = PlayOptions { out, frames, progress: true, lights };
             if plan {
-                print!("{}", app::plan(&s));
+                print!("{}", app::plan(&s, &opts));
                 return Ok(());
             }
             let name = s.path.display().to_string();
-            let played = app::play(s, &PlayOptions { out, frames, progress: true }).with_context(|| format!("playing {name}"))?;
+            let played = app::play(s, &opts).with_context(|| format!("playing {name}"))?;
             print!("{}", app::summary(&played));
             println!("frames: {}", played.out_dir.join("frames").display());
         }
-        Command::Plan { scene, variant } => print!("{}", app::plan(&load(scene.as_deref(), variant.as_deref())?)),
+        Command::Plan { scene, variant } => print!("{}", app::plan(&load(scene.as_deref(), variant.as_deref())?, &PlayOptions::default())),
         Command::Vem { scene, out } => {
             let s = load(scene.as_deref(), None)?;
             let paths = app::write_vem(&s, &out)?;

@@ -107,3 +107,37 @@ fn plan_lists_only_what_the_scene_needs() {
     }
     assert!(text.contains("shade_tiles") && text.contains("trace_primary"));
 }
+
+#[test]
+fn saved_lights_rerender_the_same_bytes_and_shards_concatenate() {
+    let dir = temp_dir("lights");
+    let scene = dir.join("tiny.ron");
+    std::fs::write(&scene, TINY).unwrap();
+    let s = scene.to_str().unwrap();
+    let full = dir.join("full");
+    assert!(dibl(&["play", s, "--out", full.to_str().unwrap()], "2").status.success());
+    let lights = full.join("lights.ron");
+    assert!(lights.exists() && full.join("lights.png").exists());
+    // Two shards rendered from the saved lights, with 1 and 2 threads.
+    let shards = dir.join("shards");
+    for (range, threads) in [("0..3", "1"), ("3..4", "2")] {
+        let r = dibl(&["play", s, "--out", shards.to_str().unwrap(), "--lights", lights.to_str().unwrap(), "--frames", range], threads);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    }
+    for t in 0..4 {
+        for ext in ["exr", "png"] {
+            let name = format!("frames/{t:04}.{ext}");
+            assert!(std::fs::read(full.join(&name)).unwrap() == std::fs::read(shards.join(&name)).unwrap(), "{name} differs");
+        }
+    }
+    // The shard's plan shows no sampling or clustering.
+    let run: serde_json::Value = serde_json::from_slice(&std::fs::read(shards.join("run.json")).unwrap()).unwrap();
+    let plan: Vec<String> = run["plan"].as_array().unwrap().iter().map(|p| p[1].as_str().unwrap().to_string()).collect();
+    assert!(plan.contains(&"load_lights".to_string()) && !plan.contains(&"sample_importance".to_string()), "{plan:?}");
+    // A light file for another VEM length is refused with its field named.
+    let bad = dir.join("bad.ron");
+    std::fs::write(&bad, std::fs::read_to_string(&lights).unwrap().replace("frame_count: 4", "frame_count: 5")).unwrap();
+    let r = dibl(&["play", s, "--out", dir.join("x").to_str().unwrap(), "--lights", bad.to_str().unwrap()], "1");
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("frame_count"));
+}

@@ -13,7 +13,7 @@ use hecs::World;
 fn prepare(text: &str, name: &str) -> (World, Resources) {
     let dir = temp_dir(name);
     let (mut world, mut res) = world_for(scene_in(text, &dir), &dir.join("out"));
-    run(&mut world, &mut res, &mut [&mut LoadEnvironment, &mut LoadGeometry, &mut shading::BuildBvh, &mut shading::TracePrimary]);
+    run(&mut world, &mut res, &mut [&mut LoadEnvironment { all_frames: true }, &mut LoadGeometry, &mut shading::BuildBvh, &mut shading::TracePrimary]);
     (world, res)
 }
 
@@ -119,7 +119,7 @@ fn background_pixels_show_the_environment_in_their_direction() {
             target.0, target.2
         );
         let (mut world, mut res) = world_for(scene_in(&text, &dir), &dir.join("out"));
-        run(&mut world, &mut res, &mut [&mut LoadEnvironment, &mut shading::TracePrimary]);
+        run(&mut world, &mut res, &mut [&mut LoadEnvironment { all_frames: true }, &mut shading::TracePrimary]);
         assert!(res.accel.is_none());
         shade(&mut world, &mut res, true);
         let centre = res.framebuffer[16 * 33 + 16];

@@ -59,17 +59,18 @@ pub fn load_frame(cfg: &EnvironmentConfig, assets: &Assets, t: u32) -> Result<En
     }
 }
 
-/// Load every frame (in parallel; the result is in frame order). All frames must have the
-/// size of frame 0.
-pub fn load_frames(cfg: &EnvironmentConfig, assets: &Assets) -> Result<Vec<EnvMap>> {
-    let n = cfg.frame_count();
-    let frames: Vec<EnvMap> = (0..n).into_par_iter().map(|t| load_frame(cfg, assets, t)).collect::<Result<_>>()?;
-    if let Some((t, f)) = frames.iter().enumerate().find(|(_, f)| (f.width, f.height) != (frames[0].width, frames[0].height)) {
+/// Load the frames `range` (in parallel; the result is in frame order). All frames must
+/// have the size of the first.
+pub fn load_frames(cfg: &EnvironmentConfig, assets: &Assets, range: std::ops::Range<u32>) -> Result<Vec<EnvMap>> {
+    let first = range.start;
+    let frames: Vec<EnvMap> = range.into_par_iter().map(|t| load_frame(cfg, assets, t)).collect::<Result<_>>()?;
+    if let Some((k, f)) = frames.iter().enumerate().find(|(_, f)| (f.width, f.height) != (frames[0].width, frames[0].height)) {
+        let t = first as usize + k;
         let name = match cfg {
             EnvironmentConfig::Sequence { pattern, start, .. } => assets.display_path(&pattern_path(pattern, start + t as u32)),
             _ => assets.display_path("environment"),
         };
-        return Err(Error::image(name, format!("frame {t} is {}×{} but frame 0 is {}×{}", f.width, f.height, frames[0].width, frames[0].height)));
+        return Err(Error::image(name, format!("frame {t} is {}×{} but frame {first} is {}×{}", f.width, f.height, frames[0].width, frames[0].height)));
     }
     Ok(frames)
 }

@@ -1,7 +1,9 @@
 //! `cluster_per_frame` — the trivial clusterer and the paper's baseline (DESIGN §1): each
 //! sample becomes a light with lifetime `[t, t]` and radiance `c`, with the sample's id.
 //!
-//! No parameters. ```ron
+//! No parameters.
+//!
+//! ```ron
 //! clusterer: PerFrame,
 //! ```
 

@@ -1,7 +1,8 @@
 //! `load_environment`: spawns one frame entity ([`EnvFrame`]) per VEM frame.
 //!
-//! No parameters: the source is the scene's `environment` (files, static, rotating,
-//! procedural sun and sky, constant).
+//! The source is the scene's `environment` (files, static, rotating, procedural sun and
+//! sky, constant). With `all_frames: false` (lights from a file: nothing is sampled) only
+//! the frames the run renders are loaded.
 
 use crate::components::EnvFrame;
 use crate::envmap::source::load_frames;
@@ -11,8 +12,11 @@ use crate::Result;
 use hecs::World;
 use std::sync::Arc;
 
-/// Loads (or generates) every VEM frame and spawns it as an entity.
-pub struct LoadEnvironment;
+/// Loads (or generates) the VEM frames and spawns each as an entity.
+pub struct LoadEnvironment {
+    /// Load every frame (sampling needs them all), or only `Resources::frames`.
+    pub all_frames: bool,
+}
 
 impl System for LoadEnvironment {
     fn name(&self) -> &'static str {
@@ -20,12 +24,14 @@ impl System for LoadEnvironment {
     }
 
     fn params(&self) -> String {
-        "source=scene.environment".into()
+        format!("source=scene.environment frames={}", if self.all_frames { "all" } else { "rendered" })
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
-        let frames = load_frames(&res.scene.file.environment, &res.scene.assets)?;
-        world.spawn_batch(frames.into_iter().enumerate().map(|(t, map)| (EnvFrame { index: t as u32, map: Arc::new(map) },)));
+        let range = if self.all_frames { 0..res.frame_count } else { res.frames.clone() };
+        let first = range.start;
+        let frames = load_frames(&res.scene.file.environment, &res.scene.assets, range)?;
+        world.spawn_batch(frames.into_iter().enumerate().map(|(k, map)| (EnvFrame { index: first + k as u32, map: Arc::new(map) },)));
         Ok(())
     }
 }

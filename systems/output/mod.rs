@@ -6,12 +6,15 @@
 //! |---|---|---|
 //! | `write_frame` | per frame | `frames/NNNN.exr` (linear f32 RGB), `frames/NNNN.png` (exposure, tone map, sRGB) |
 //! | `write_gif` | finish | `preview.gif` |
+//! | `write_light_figure` | finish | `lights.png`: lights over five consecutive frames (paper Figs. 4, 5) |
 //! | `write_run_report` | finish | `run.json` |
 
 mod frames;
 mod gif;
+mod light_figure;
 mod report;
 
 pub use frames::{frame_path, WriteFrame};
 pub use gif::WriteGif;
+pub use light_figure::WriteLightFigure;
 pub use report::{peak_memory_bytes, RunReport, WriteRunReport};

@@ -1,0 +1,160 @@
+//! `save_lights` and `load_lights` — the light file, `lights.ron`:
+//!
+//! ```ron
+//! LightFile(
+//!     frame_count: 48,
+//!     made_by: "cluster_per_frame",
+//!     lights: [
+//!         (id: 0, dir: (0.99, 0.10, 0.09), radiance: (3.1, 2.9, 2.5), start: 0, end: 0, members: 1, track: None),
+//!     ],
+//! )
+//! ```
+//! `dir` is the unit direction towards the light; `radiance` the weight of
+//! [`Light`]; `start..=end` the lifetime (frames); `members` the samples it was made from;
+//! `track` the per-frame radiance over the lifetime when the clusterer made one. Floats are
+//! written in their shortest round-trip form, so a saved and reloaded light set renders the
+//! same bytes.
+
+use crate::components::{Cluster, Lifetime, Light, RadianceTrack};
+use crate::io::write_bytes_atomic;
+use crate::resources::Resources;
+use crate::schedule::System;
+use crate::{Error, Result};
+use glam::Vec3;
+use hecs::World;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+/// The whole light file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightFile {
+    /// Frames of the VEM the lights were made for.
+    pub frame_count: u32,
+    /// The system that made the lights.
+    pub made_by: String,
+    /// The lights, in id order.
+    pub lights: Vec<LightRecord>,
+}
+
+/// One light of a [`LightFile`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightRecord {
+    /// Light id.
+    pub id: u32,
+    /// Unit direction towards the light.
+    pub dir: [f32; 3],
+    /// Radiance weight (RGB radiance × sr).
+    pub radiance: [f32; 3],
+    /// First frame.
+    pub start: u32,
+    /// Last frame (inclusive).
+    pub end: u32,
+    /// Samples the light was made from.
+    pub members: u32,
+    /// Per-frame radiance over the lifetime, if any.
+    #[serde(default)]
+    pub track: Option<Vec<[f32; 3]>>,
+}
+
+/// Gather the world's lights as records, in id order.
+pub fn collect(world: &World) -> Vec<LightRecord> {
+    let members: HashMap<u32, u32> = world.query::<&Cluster>().iter().map(|c| (c.id, c.members)).collect();
+    let mut lights: Vec<LightRecord> = world
+        .query::<(&Light, &Lifetime, Option<&RadianceTrack>)>()
+        .iter()
+        .map(|(l, life, track)| LightRecord {
+            id: l.id,
+            dir: l.dir.into(),
+            radiance: l.radiance.into(),
+            start: life.start,
+            end: life.end,
+            members: members.get(&l.id).copied().unwrap_or(1),
+            track: track.map(|t| t.0.iter().map(|&v| v.into()).collect()),
+        })
+        .collect();
+    lights.sort_by_key(|l| l.id);
+    lights
+}
+
+/// Writes `lights.ron` with the lights the clusterer made.
+pub struct SaveLights {
+    /// Name of the clusterer system, recorded in the file.
+    pub made_by: &'static str,
+}
+
+impl System for SaveLights {
+    fn name(&self) -> &'static str {
+        "save_lights"
+    }
+
+    fn params(&self) -> String {
+        "lights.ron".into()
+    }
+
+    fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
+        let file = LightFile { frame_count: res.frame_count, made_by: self.made_by.into(), lights: collect(world) };
+        let path = res.out_dir.join("lights.ron");
+        let text = ron::ser::to_string_pretty(&file, ron::ser::PrettyConfig::default().depth_limit(2))
+            .map_err(|e| Error::System { system: "save_lights", message: e.to_string() })?;
+        write_bytes_atomic(&path, text.as_bytes())?;
+        res.written.push(path);
+        Ok(())
+    }
+}
+
+/// Spawns the lights of a saved light file, replacing sampling and clustering.
+pub struct LoadLights {
+    /// The light file.
+    pub path: PathBuf,
+}
+
+impl System for LoadLights {
+    fn name(&self) -> &'static str {
+        "load_lights"
+    }
+
+    fn params(&self) -> String {
+        format!("file={}", self.path.display())
+    }
+
+    fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
+        let text = std::fs::read_to_string(&self.path).map_err(|e| Error::io(&self.path, e))?;
+        let file: LightFile = ron::Options::default()
+            .from_str(&text)
+            .map_err(|e| Error::SceneSyntax { path: self.path.clone(), message: e.to_string() })?;
+        if file.frame_count != res.frame_count {
+            return Err(Error::value(&self.path, "frame_count", format!("lights are for {} frames but the scene's VEM has {}", file.frame_count, res.frame_count)));
+        }
+        for (k, l) in file.lights.iter().enumerate() {
+            let field = |f: &str| format!("lights[{k}].{f}");
+            let dir = Vec3::from(l.dir);
+            if !dir.is_finite() || (dir.length() - 1.0).abs() > 1e-3 {
+                return Err(Error::value(&self.path, field("dir"), format!("must be a finite unit vector, got {:?}", l.dir)));
+            }
+            if !Vec3::from(l.radiance).is_finite() {
+                return Err(Error::value(&self.path, field("radiance"), "must be finite"));
+            }
+            if l.start > l.end || l.end >= res.frame_count {
+                return Err(Error::value(&self.path, field("end"), format!("lifetime {}..={} is reversed or past the last frame", l.start, l.end)));
+            }
+            if let Some(t) = &l.track {
+                if t.len() != (l.end - l.start + 1) as usize || t.iter().any(|v| !Vec3::from(*v).is_finite()) {
+                    return Err(Error::value(&self.path, field("track"), "must hold one finite radiance per frame of the lifetime"));
+                }
+            }
+        }
+        res.stats.lights += file.lights.len() as u64;
+        for l in file.lights {
+            let light = Light { id: l.id, dir: Vec3::from(l.dir), radiance: Vec3::from(l.radiance) };
+            let life = Lifetime { start: l.start, end: l.end };
+            match l.track {
+                Some(t) => world.spawn((light, life, RadianceTrack(t.into_iter().map(Vec3::from).collect()))),
+                None => world.spawn((light, life)),
+            };
+        }
+        Ok(())
+    }
+}
