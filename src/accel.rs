@@ -1,7 +1,15 @@
 //! Ray casting against the scene's triangles through an `obvhs` CWBVH (8-wide, compressed).
 //!
 //! The triangles are stored in the BVH's leaf order, so a leaf's primitive id indexes them
-//! directly; `source` maps back to the scene's triangle order.
+//! directly.
+//!
+//! The BVH lives in a normalised frame: the scene is centred and scaled to a radius of
+//! [`LOCAL_RADIUS`]. obvhs's node test clamps the entry distance to an absolute 10⁻⁴
+//! (`cwbvh/node.rs`), so in world units any surface closer than 10⁻⁴ to a ray's origin would
+//! be skipped: contact shadows of a scene modelled in metres would leak, and a scene scaled
+//! by 10⁻⁴ would lose all its occlusion. In the normalised frame 10⁻⁴ is below the float
+//! resolution of the coordinates, whatever the scene's size. Every method here takes and
+//! returns world units.
 
 use crate::geometry::Mesh;
 use glam::{Vec3, Vec3A};
@@ -11,12 +19,19 @@ use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 use std::time::Duration;
 
+/// Radius of the scene in the BVH's normalised frame.
+pub const LOCAL_RADIUS: f32 = 1024.0;
+
 /// The acceleration structure and the triangle data shading needs at a hit.
 pub struct Accel {
-    /// The BVH.
+    /// The BVH, over the triangles in the normalised frame.
     pub bvh: CwBvh,
-    /// Triangles in leaf order.
+    /// Triangles in leaf order, in the normalised frame (`(p − centre) · scale`).
     pub triangles: Vec<Triangle>,
+    /// Centre of the scene's bounding box (world).
+    pub centre: Vec3A,
+    /// World-to-normalised scale.
+    pub scale: f32,
     /// Lambertian albedo per triangle, leaf order.
     pub albedo: Vec<Vec3>,
     /// Per-corner shading normals per triangle (leaf order) where the mesh has them.
@@ -51,40 +66,69 @@ impl Accel {
         if tris.is_empty() {
             return None;
         }
-        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(&tris, BvhBuildParams::medium_build(), &mut Duration::default());
-        let order: Vec<usize> = bvh.primitive_indices.iter().map(|&i| i as usize).collect();
         let (lo, hi) = tris.iter().fold((Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)), |(lo, hi), t| {
             (lo.min(t.v0).min(t.v1).min(t.v2), hi.max(t.v0).max(t.v1).max(t.v2))
         });
+        let (centre, scene_radius) = (0.5 * (lo + hi), 0.5 * (hi - lo).length());
+        let scale = if scene_radius > 0.0 && scene_radius.is_finite() { LOCAL_RADIUS / scene_radius } else { 1.0 };
+        for t in &mut tris {
+            for v in [&mut t.v0, &mut t.v1, &mut t.v2] {
+                *v = (*v - centre) * scale;
+            }
+        }
+        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(&tris, BvhBuildParams::medium_build(), &mut Duration::default());
+        let order: Vec<usize> = bvh.primitive_indices.iter().map(|&i| i as usize).collect();
         Some(Accel {
             triangles: order.iter().map(|&i| tris[i]).collect(),
             albedo: order.iter().map(|&i| albedo[i]).collect(),
             normals: order.iter().map(|&i| normals[i]).collect(),
-            scene_radius: 0.5 * (hi - lo).length(),
+            centre,
+            scale,
+            scene_radius,
             bvh,
         })
     }
 
-    /// Closest hit along the ray `origin + t·dir`, `t ∈ (0, ∞)`.
+    /// Closest hit along the unit ray `origin + t·dir`, `t ∈ [0, ∞)` (world units).
     #[inline]
     pub fn intersect(&self, origin: Vec3A, dir: Vec3A) -> Option<Hit> {
         let mut hit = RayHit::none();
-        let ray = Ray::new_inf(origin, dir);
-        if self.bvh.ray_traverse(ray, &mut hit, |r, id| self.triangles[id].intersect(r)) {
-            Some(Hit { t: hit.t, triangle: hit.primitive_id as usize })
+        let ray = Ray::new_inf(self.to_local(origin), dir);
+        if self.bvh.ray_traverse(ray, &mut hit, |r, id| intersect(&self.triangles[id], r)) {
+            Some(Hit { t: hit.t / self.scale, triangle: hit.primitive_id as usize })
         } else {
             None
         }
     }
 
-    /// True when anything lies along `origin + t·dir`, `t > 0` (any-hit, early out).
+    /// True when anything lies along `origin + t·dir`, `t ≥ 0` (any-hit, early out).
     #[inline]
     pub fn occluded(&self, origin: Vec3A, dir: Vec3A) -> bool {
-        let ray = Ray::new_inf(origin, dir);
-        !self.bvh.ray_traverse_miss(ray, |r, id| self.triangles[id].intersect(r))
+        self.occluded_local(self.to_local(origin), dir)
     }
 
-    /// Geometric unit normal of a triangle (leaf order), unnormalised orientation as wound.
+    /// [`Accel::occluded`] for an origin already in the normalised frame (see
+    /// [`Accel::to_local`]), for loops that cast many rays from one point.
+    #[inline]
+    pub fn occluded_local(&self, origin: Vec3A, dir: Vec3A) -> bool {
+        let ray = Ray::new_inf(origin, dir);
+        !self.bvh.ray_traverse_miss(ray, |r, id| intersect(&self.triangles[id], r))
+    }
+
+    /// A world point in the BVH's normalised frame.
+    #[inline]
+    pub fn to_local(&self, p: Vec3A) -> Vec3A {
+        (p - self.centre) * self.scale
+    }
+
+    /// The corners of a triangle (leaf order) in world units.
+    #[inline]
+    pub fn world_vertices(&self, triangle: usize) -> [Vec3A; 3] {
+        let t = &self.triangles[triangle];
+        [t.v0, t.v1, t.v2].map(|v| v / self.scale + self.centre)
+    }
+
+    /// Geometric unit normal (the triangle's winding decides its sign) of a triangle (leaf order), unnormalised orientation as wound.
     #[inline]
     pub fn geometric_normal(&self, triangle: usize) -> Vec3A {
         let t = &self.triangles[triangle];
@@ -97,5 +141,38 @@ impl Accel {
     #[inline]
     pub fn offset_scale(&self, p: Vec3A) -> f32 {
         1e-5 * self.scene_radius + 64.0 * f32::EPSILON * p.abs().max_element()
+    }
+}
+
+/// Relative slack of the barycentric inside test (see [`intersect`]).
+pub const EDGE_EPSILON: f32 = 1e-6;
+
+/// Ray–triangle distance (Möller–Trumbore), `∞` for a miss, with the barycentric inside
+/// test widened by [`EDGE_EPSILON`]. obvhs's own test rejects a ray that lands exactly on an
+/// edge shared by two triangles from both sides (a −0.0 barycentric counts as outside), so
+/// closed meshes leak light and show holes along edges and quad diagonals; the slack closes
+/// them at the cost of triangles 10⁻⁶ larger than drawn.
+#[inline(always)]
+pub fn intersect(tri: &Triangle, ray: &Ray) -> f32 {
+    let e1 = tri.v1 - tri.v0;
+    let e2 = tri.v2 - tri.v0;
+    let p = ray.direction.cross(e2);
+    let det = e1.dot(p);
+    if det == 0.0 || !det.is_finite() {
+        return f32::INFINITY;
+    }
+    let inv = 1.0 / det;
+    let s = ray.origin - tri.v0;
+    let u = s.dot(p) * inv;
+    let q = s.cross(e1);
+    let v = ray.direction.dot(q) * inv;
+    if u < -EDGE_EPSILON || v < -EDGE_EPSILON || u + v > 1.0 + EDGE_EPSILON {
+        return f32::INFINITY;
+    }
+    let t = e2.dot(q) * inv;
+    if t >= ray.tmin && t <= ray.tmax {
+        t
+    } else {
+        f32::INFINITY
     }
 }

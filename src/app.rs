@@ -140,7 +140,7 @@ pub fn write_vem(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>> {
     create_dir(dir)?;
     let mut paths = Vec::new();
     for t in 0..scene.file.environment.frame_count() {
-        let map = load_frame(&scene.file.environment, &scene.assets, t)?;
+        let (map, _) = load_frame(&scene.file.environment, &scene.file.input, &scene.assets, t)?;
         let p = dir.join(format!("{t:04}.exr"));
         write_exr(&p, map.width, map.height, &map.texels)?;
         paths.push(p);

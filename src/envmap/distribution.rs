@@ -133,17 +133,15 @@ impl Distribution2D {
         !(self.integral() > 0.0)
     }
 
-    /// Draw a direction from `ξ ∈ [0, 1)²`. `None` for an all-black frame or a pole (sin θ = 0).
+    /// Draw a direction from `ξ ∈ [0, 1)²`. `None` only for an all-black frame.
     pub fn sample(&self, xi: (f64, f64)) -> Option<EnvSample> {
         if self.is_black() {
             return None;
         }
         let (v, pdf_v, j) = self.marginal.sample(xi.1);
         let (u, pdf_u, i) = self.rows[j].sample(xi.0);
+        let v = off_pole(v);
         let sin_t = (v * PI).sin();
-        if !(sin_t > 0.0) {
-            return None;
-        }
         let pdf = pdf_u * pdf_v / (2.0 * PI * PI * sin_t);
         Some(EnvSample { dir: super::uv_to_dir(u, v), pdf, texel: (i, j) })
     }
@@ -154,15 +152,21 @@ impl Distribution2D {
             return 0.0;
         }
         let (u, v) = uv_f64(d);
+        let v = off_pole(v);
         let sin_t = (v * PI).sin();
-        if !(sin_t > 0.0) {
-            return 0.0;
-        }
         let j = ((v * self.height as f64) as usize).min(self.height - 1);
         let pdf_v = self.marginal.func[j] / self.marginal.integral;
         let pdf_u = self.rows[j].pdf(u);
         pdf_u * pdf_v / (2.0 * PI * PI * sin_t)
     }
+}
+
+/// `v` kept off the poles, where `sin θ = 0` would make the solid-angle pdf infinite.
+/// `ξ = 0` lands exactly on the zenith; sample and pdf both use the clamped value, so they
+/// agree, and the set of clamped points has measure zero.
+#[inline]
+fn off_pole(v: f64) -> f64 {
+    v.clamp(f64::EPSILON, 1.0 - f64::EPSILON)
 }
 
 /// `(u, v)` of a direction in f64, for pdf evaluation without f32 rounding across texels.

@@ -1,10 +1,10 @@
 //! Where the frames of a video environment map come from: numbered files, one static map,
 //! a rotating map, the procedural sun-and-sky, or a constant.
 
-use super::io::{decode_env, DEFAULT_MAX_TEXELS};
+use super::io::decode_env;
 use super::sky::{render_sky, SkyParams};
 use super::{dir_to_uv, texel_center_dir, texel_of, EnvMap};
-use crate::scene::{Assets, EnvironmentConfig};
+use crate::scene::{Assets, EnvironmentConfig, InputConfig, InvalidTexels};
 use crate::{Error, Result};
 use glam::{Mat3, Vec3};
 use rayon::prelude::*;
@@ -38,32 +38,37 @@ pub fn sky_params(cfg: &EnvironmentConfig, t: u32) -> Option<SkyParams> {
     })
 }
 
-/// Load frame `t` of the VEM. Files are checked for negative, NaN and infinite texels.
-pub fn load_frame(cfg: &EnvironmentConfig, assets: &Assets, t: u32) -> Result<EnvMap> {
+/// A loaded frame and how many of its texels the `Zero` policy replaced.
+pub type Loaded = (EnvMap, u64);
+
+/// Load frame `t` of the VEM. Files are checked for negative, NaN and infinite texels
+/// under `input`'s policy, and refused past `input.max_texels`.
+pub fn load_frame(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets, t: u32) -> Result<Loaded> {
     match cfg {
-        EnvironmentConfig::Sequence { pattern, start, .. } => read_checked(assets, &pattern_path(pattern, start + t)),
-        EnvironmentConfig::Static { path } => read_checked(assets, path),
+        EnvironmentConfig::Sequence { pattern, start, .. } => read_checked(assets, &pattern_path(pattern, start + t), input),
+        EnvironmentConfig::Static { path } => read_checked(assets, path, input),
         EnvironmentConfig::Rotating { path, frames, turns } => {
-            let map = read_checked(assets, path)?;
+            let (map, changed) = read_checked(assets, path, input)?;
             let angle = turns * std::f32::consts::TAU * t as f32 / *frames as f32;
-            Ok(rotate_y(&map, angle))
+            Ok((rotate_y(&map, angle), changed))
         }
         EnvironmentConfig::SunSky { width, height, .. } => {
             let p = sky_params(cfg, t).expect("SunSky has sky params");
             let (w, h) = (*width as usize, *height as usize);
-            Ok(EnvMap { width: w, height: h, texels: render_sky(&p, w, h) })
+            Ok((EnvMap { width: w, height: h, texels: render_sky(&p, w, h) }, 0))
         }
         EnvironmentConfig::Constant { radiance, width, height, .. } => {
-            Ok(EnvMap::constant(*width as usize, *height as usize, Vec3::from(*radiance)))
+            Ok((EnvMap::constant(*width as usize, *height as usize, Vec3::from(*radiance)), 0))
         }
     }
 }
 
 /// Load the frames `range` (in parallel; the result is in frame order). All frames must
 /// have the size of the first.
-pub fn load_frames(cfg: &EnvironmentConfig, assets: &Assets, range: std::ops::Range<u32>) -> Result<Vec<EnvMap>> {
+pub fn load_frames(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets, range: std::ops::Range<u32>) -> Result<Vec<Loaded>> {
     let first = range.start;
-    let frames: Vec<EnvMap> = range.into_par_iter().map(|t| load_frame(cfg, assets, t)).collect::<Result<_>>()?;
+    let loaded: Vec<Loaded> = range.into_par_iter().map(|t| load_frame(cfg, input, assets, t)).collect::<Result<_>>()?;
+    let frames: Vec<&EnvMap> = loaded.iter().map(|l| &l.0).collect();
     if let Some((k, f)) = frames.iter().enumerate().find(|(_, f)| (f.width, f.height) != (frames[0].width, frames[0].height)) {
         let t = first as usize + k;
         let name = match cfg {
@@ -72,20 +77,37 @@ pub fn load_frames(cfg: &EnvironmentConfig, assets: &Assets, range: std::ops::Ra
         };
         return Err(Error::image(name, format!("frame {t} is {}×{} but frame {first} is {}×{}", f.width, f.height, frames[0].width, frames[0].height)));
     }
-    Ok(frames)
+    Ok(loaded)
 }
 
-fn read_checked(assets: &Assets, rel: &str) -> Result<EnvMap> {
+fn read_checked(assets: &Assets, rel: &str, input: &InputConfig) -> Result<Loaded> {
     let shown = assets.display_path(rel);
-    let map = decode_env(&shown, &assets.read(rel)?, DEFAULT_MAX_TEXELS)?;
-    if let Some(k) = map.first_invalid() {
-        let c = map.texels[k];
-        return Err(Error::image(
-            shown,
-            format!("texel ({}, {}) is {c} (negative, NaN or infinite); environment maps must hold finite radiance ≥ 0", k % map.width, k / map.width),
-        ));
+    let mut map = decode_env(&shown, &assets.read(rel)?, input.max_texels)?;
+    let Some(k) = map.first_invalid() else { return Ok((map, 0)) };
+    match input.invalid_texels {
+        InvalidTexels::Error => {
+            let c = map.texels[k];
+            Err(Error::image(
+                shown,
+                format!(
+                    "texel ({}, {}) is {c} (negative, NaN or infinite); environment maps must hold finite radiance ≥ 0 \
+                     (set `input: (invalid_texels: Zero)` in the scene to replace such texels by 0)",
+                    k % map.width,
+                    k / map.width
+                ),
+            ))
+        }
+        InvalidTexels::Zero => {
+            let mut changed = 0;
+            for c in &mut map.texels {
+                if !(c.is_finite() && c.min_element() >= 0.0) {
+                    *c = Vec3::ZERO;
+                    changed += 1;
+                }
+            }
+            Ok((map, changed))
+        }
     }
-    Ok(map)
 }
 
 /// The map turned by `angle` radians about +Y: texel centres look up the source along the

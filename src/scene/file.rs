@@ -34,6 +34,9 @@ pub struct SceneFile {
     /// What is written and how previews look.
     #[serde(default)]
     pub output: OutputConfig,
+    /// Limits and policies for input files.
+    #[serde(default)]
+    pub input: InputConfig,
     /// The default schedule (variant `default`).
     pub schedule: ScheduleConfig,
     /// Named alternative schedules, selected with `play --variant NAME`.
@@ -289,6 +292,39 @@ fn gif_delay() -> u32 {
 impl Default for OutputConfig {
     fn default() -> Self {
         OutputConfig { dir: None, formats: formats(), exposure: 0.0, tone_map: tone_map(), gif_delay_ms: gif_delay() }
+    }
+}
+
+/// What to do with a texel that is negative, NaN or infinite in an input map.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum InvalidTexels {
+    /// Refuse the file, naming it and the first bad texel.
+    #[default]
+    Error,
+    /// Replace each bad texel by 0 and report how many were changed (in `run.json`).
+    Zero,
+}
+
+/// Limits and policies for input files.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputConfig {
+    /// Largest environment map accepted, in texels; checked against the file header before
+    /// any pixel storage is allocated.
+    #[serde(default = "max_texels")]
+    pub max_texels: u64,
+    /// Policy for negative, NaN and infinite texels.
+    #[serde(default)]
+    pub invalid_texels: InvalidTexels,
+}
+
+fn max_texels() -> u64 {
+    crate::envmap::io::DEFAULT_MAX_TEXELS
+}
+
+impl Default for InputConfig {
+    fn default() -> Self {
+        InputConfig { max_texels: max_texels(), invalid_texels: InvalidTexels::Error }
     }
 }
 

@@ -90,6 +90,7 @@ pub fn validate(f: &SceneFile) -> Result<(), Invalid> {
     if f.output.exposure.abs() > 64.0 {
         return fail("output.exposure", format!("must be within ±64 stops, got {}", f.output.exposure));
     }
+    count("input.max_texels", f.input.max_texels, 1, 1 << 34)?;
     count("output.gif_delay_ms", f.output.gif_delay_ms as u64, 1, 60_000)?;
     schedule("schedule", &f.schedule)?;
     let mut names = std::collections::BTreeSet::new();

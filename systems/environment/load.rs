@@ -30,8 +30,11 @@ impl System for LoadEnvironment {
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let range = if self.all_frames { 0..res.frame_count } else { res.frames.clone() };
         let first = range.start;
-        let frames = load_frames(&res.scene.file.environment, &res.scene.assets, range)?;
-        world.spawn_batch(frames.into_iter().enumerate().map(|(k, map)| (EnvFrame { index: first + k as u32, map: Arc::new(map) },)));
+        let scene = res.scene.clone();
+        let frames = load_frames(&scene.file.environment, &scene.file.input, &scene.assets, range)?;
+        let (loaded, sanitized) = (frames.len(), frames.iter().map(|f| f.1).sum::<u64>());
+        world.spawn_batch(frames.into_iter().enumerate().map(|(k, (map, _))| (EnvFrame { index: first + k as u32, map: Arc::new(map) },)));
+        res.reports.insert(self.name().into(), serde_json::json!({ "frames_loaded": loaded, "texels_sanitized": sanitized }));
         Ok(())
     }
 }

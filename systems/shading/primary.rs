@@ -44,14 +44,19 @@ impl System for TracePrimary {
                 }
                 let normal = match accel.normals[hit.triangle] {
                     Some(ns) => {
-                        let tri = &accel.triangles[hit.triangle];
-                        let b = barycentric(p, tri.v0, tri.v1, tri.v2);
+                        let [a, b, c] = accel.world_vertices(hit.triangle);
+                        let b = barycentric(p, a, b, c);
                         let n = Vec3A::from(b.x * ns[0] + b.y * ns[1] + b.z * ns[2]).normalize_or_zero();
                         if n == Vec3A::ZERO { ng } else if n.dot(ng) < 0.0 { -n } else { n }
                     }
                     None => ng,
                 };
-                let origin = p + ng * accel.offset_scale(p);
+                // Off the surface along the normal, and back along the primary ray: the segment
+                // from the eye is free space, whereas at an edge of a closed mesh the normal
+                // offset alone can leave a point (rounded onto the edge) outside the
+                // neighbouring face, and its shadow rays would escape the mesh.
+                let off = accel.offset_scale(p);
+                let origin = p + off * (ng - d);
                 PrimaryHit::Hit { origin, normal, brdf: accel.albedo[hit.triangle] * FRAC_1_PI }
             })
             .collect();
