@@ -66,6 +66,7 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
         return Err(Error::value(&scene.path, "--frames", format!("range {}..{} is empty or outside the VEM's 0..{frame_count}", frames.start, frames.end)));
     }
     create_dir(&out_dir)?;
+    remove_stale_temp_files(&out_dir);
     let mut schedule = build_schedule(&scene, &opts.run_options());
     let mut res = Resources::new(Arc::new(scene), out_dir.clone());
     res.frames = frames.clone();
@@ -106,6 +107,20 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
     }
     schedule.run_finish(&mut world, &mut res)?;
     Ok(Played { out_dir, world, resources: res })
+}
+
+/// Remove the temporary files an interrupted run left (`.name.tmp`, see
+/// [`crate::io::write_atomic`]) in the output folder and its `frames/`.
+fn remove_stale_temp_files(out_dir: &Path) {
+    for dir in [out_dir.to_path_buf(), out_dir.join("frames")] {
+        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with('.') && name.ends_with(".tmp") {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
 }
 
 /// A text table of what a run did and what it cost.

@@ -141,3 +141,35 @@ fn saved_lights_rerender_the_same_bytes_and_shards_concatenate() {
     assert_eq!(r.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&r.stderr).contains("frame_count"));
 }
+
+#[test]
+fn every_bundled_scene_renders_identical_bytes_for_1_and_2_threads_and_on_rerun() {
+    // The first two frames of every scene (the whole preprocess runs: sampling and
+    // clustering of all frames), three times: 1 thread, 2 threads, 2 threads again.
+    let dir = temp_dir("bundled");
+    for entry in std::fs::read_dir("scenes").unwrap() {
+        let scene = entry.unwrap().path();
+        if scene.extension().is_none_or(|e| e != "ron") {
+            continue;
+        }
+        let name = scene.file_stem().unwrap().to_string_lossy().into_owned();
+        let frames = dibl_ecs::scene::Scene::load(&scene).unwrap().file.environment.frame_count().min(2);
+        let mut outputs = Vec::new();
+        for (k, threads) in ["1", "2", "2"].iter().enumerate() {
+            let out = dir.join(format!("{name}-{k}"));
+            let r = dibl(&["play", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--frames", &format!("0..{frames}")], threads);
+            assert!(r.status.success(), "{name}: {}", String::from_utf8_lossy(&r.stderr));
+            let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(out.join("frames"))
+                .unwrap()
+                .map(|e| e.unwrap().path())
+                .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()))
+                .collect();
+            files.push(("lights.ron".into(), std::fs::read(out.join("lights.ron")).unwrap()));
+            files.sort();
+            outputs.push(files);
+        }
+        assert!(!outputs[0].is_empty());
+        assert!(outputs[0] == outputs[1], "{name}: 1 and 2 threads differ");
+        assert!(outputs[1] == outputs[2], "{name}: a rerun differs");
+    }
+}
