@@ -25,11 +25,13 @@ pub struct PlayOptions {
     pub progress: bool,
     /// Render from this light file instead of sampling and clustering.
     pub lights: Option<PathBuf>,
+    /// Do not reuse persistent lights' shadow tests across frames (to measure the reuse).
+    pub no_reuse: bool,
 }
 
 impl PlayOptions {
     fn run_options(&self) -> RunOptions {
-        RunOptions { lights: self.lights.clone() }
+        RunOptions { lights: self.lights.clone(), reuse_visibility: !self.no_reuse }
     }
 }
 

@@ -32,6 +32,9 @@ enum Command {
         /// Render from a saved light file (lights.ron) instead of sampling and clustering.
         #[arg(long)]
         lights: Option<PathBuf>,
+        /// Trace every shadow ray every frame, even for lights that persist (measures the reuse).
+        #[arg(long)]
+        no_reuse: bool,
         /// Print the schedule and exit without rendering.
         #[arg(long)]
         plan: bool,
@@ -74,9 +77,9 @@ fn load(scene: Option<&Path>, variant: Option<&str>) -> Result<Scene> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Play { scene, out, variant, frames, lights, plan } => {
+        Command::Play { scene, out, variant, frames, lights, no_reuse, plan } => {
             let s = load(scene.as_deref(), variant.as_deref())?;
-            let opts = PlayOptions { out, frames, progress: true, lights };
+            let opts = PlayOptions { out, frames, progress: true, lights, no_reuse };
             if plan {
                 print!("{}", app::plan(&s, &opts));
                 return Ok(());

@@ -28,6 +28,8 @@ pub struct Resources {
     pub accel: Option<Accel>,
     /// Primary hits, computed once for the static camera.
     pub gbuffer: Option<GBuffer>,
+    /// Shadow-test results of the live lights, when the schedule reuses them across frames.
+    pub visibility: Option<VisibilityCache>,
     /// The lights alive in the current frame, in id order.
     pub active: ActiveLights,
     /// The current frame's linear RGB image, row-major.
@@ -57,6 +59,7 @@ impl Resources {
             out_dir,
             accel: None,
             gbuffer: None,
+            visibility: None,
             active: ActiveLights::default(),
             framebuffer: vec![Vec3::ZERO; camera.pixel_count()],
             previews: Vec::new(),
@@ -126,6 +129,28 @@ pub enum PrimaryHit {
         /// `albedo / π`: the Lambertian BRDF.
         brdf: Vec3,
     },
+}
+
+/// One bit per pixel per live light: set when the pixel is a surface point that the light
+/// lights (`n·ω > 0`) and sees (its shadow ray escapes). With a static camera and static
+/// geometry a light's visibility does not change while it lives, so it is traced once when
+/// the light becomes active and reused for the rest of its lifetime.
+#[derive(Clone, Debug, Default)]
+pub struct VisibilityCache {
+    /// Per light id, `⌈W·H / 64⌉` words; bit `k % 64` of word `k / 64` is pixel `k`.
+    pub masks: std::collections::HashMap<u32, Vec<u64>>,
+    /// Shadow rays traced for the current frame's new lights.
+    pub rays_this_frame: u64,
+    /// Most masks alive at once over the run.
+    pub peak_masks: usize,
+}
+
+impl VisibilityCache {
+    /// Bit `k` of a mask.
+    #[inline]
+    pub fn bit(mask: &[u64], k: usize) -> bool {
+        mask[k >> 6] >> (k & 63) & 1 == 1
+    }
 }
 
 /// Counters and per-frame statistics for `run.json` and the summary.

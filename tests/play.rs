@@ -173,3 +173,39 @@ fn every_bundled_scene_renders_identical_bytes_for_1_and_2_threads_and_on_rerun(
         assert!(outputs[1] == outputs[2], "{name}: a rerun differs");
     }
 }
+
+#[test]
+fn reused_visibility_gives_the_same_bytes_with_fewer_rays() {
+    // Persistent lights from a file (lifetimes widened to span frames), rendered with and
+    // without cache_visibility: identical frames, and the reuse traces fewer shadow rays.
+    let dir = temp_dir("reuse");
+    let scene = dir.join("tiny.ron");
+    std::fs::write(&scene, TINY).unwrap();
+    let s = scene.to_str().unwrap();
+    let first = dir.join("first");
+    assert!(dibl(&["play", s, "--out", first.to_str().unwrap()], "2").status.success());
+    let text = std::fs::read_to_string(first.join("lights.ron")).unwrap();
+    let mut file: dibl_ecs::systems::lights::LightFile = ron::from_str(&text).unwrap();
+    for (k, l) in file.lights.iter_mut().enumerate() {
+        (l.start, l.end) = if k % 3 == 0 { (0, 3) } else { (l.start, (l.start + 1).min(3)) };
+    }
+    let persistent = dir.join("persistent.ron");
+    std::fs::write(&persistent, ron::to_string(&file).unwrap()).unwrap();
+    let mut rays = Vec::new();
+    for (name, extra) in [("reuse", None), ("direct", Some("--no-reuse"))] {
+        let out = dir.join(name);
+        let mut args = vec!["play", s, "--out", out.to_str().unwrap(), "--lights", persistent.to_str().unwrap()];
+        args.extend(extra);
+        let r = dibl(&args, "2");
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let run: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+        let planned = run["plan"].as_array().unwrap().iter().any(|p| p[1] == "cache_visibility");
+        assert_eq!(planned, extra.is_none(), "{name}");
+        rays.push(run["shadow_rays_total"].as_u64().unwrap());
+    }
+    for t in 0..4 {
+        let name = format!("frames/{t:04}.exr");
+        assert!(std::fs::read(dir.join("reuse").join(&name)).unwrap() == std::fs::read(dir.join("direct").join(&name)).unwrap(), "{name}");
+    }
+    assert!(rays[0] < rays[1], "reuse traced {} rays, direct {}", rays[0], rays[1]);
+}

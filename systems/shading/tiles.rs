@@ -18,7 +18,7 @@
 use crate::accel::Accel;
 use crate::components::EnvFrame;
 use crate::envmap::EnvMap;
-use crate::resources::{ActiveLights, GBuffer, PrimaryHit, Resources};
+use crate::resources::{ActiveLights, GBuffer, PrimaryHit, Resources, VisibilityCache};
 use crate::schedule::System;
 use crate::{Error, Result};
 use glam::{Vec3, Vec3A};
@@ -53,17 +53,36 @@ impl System for ShadeTiles {
         let gbuffer = res.gbuffer.as_ref().ok_or_else(|| Error::System { system: "shade_tiles", message: "trace_primary did not run".into() })?;
         let accel = if self.shadows { res.accel.as_ref() } else { None };
         let (w, h) = (res.camera.width as usize, res.camera.height as usize);
-        let rays = shade_frame(gbuffer, &env, &res.active, accel, w, h, self.tile_size as usize, &mut res.framebuffer);
-        res.stats.shadow_rays.push(rays);
+        let vis = if self.shadows { res.visibility.as_ref() } else { None };
+        let rays = shade_frame_with(gbuffer, &env, &res.active, accel, vis, w, h, self.tile_size as usize, &mut res.framebuffer);
+        res.stats.shadow_rays.push(rays + vis.map_or(0, |v| v.rays_this_frame));
         Ok(())
     }
 }
 
 /// Shade a `w × h` frame into `out` (row-major) from the G-buffer, the environment for
-/// misses and the active lights; with `accel`, lights are shadow-tested. Returns the number
-/// of shadow rays traced.
+/// misses and the active lights; with `accel`, lights are shadow-tested by tracing. Returns
+/// the number of shadow rays traced.
 #[allow(clippy::too_many_arguments)]
 pub fn shade_frame(gbuffer: &GBuffer, env: &EnvMap, lights: &ActiveLights, accel: Option<&Accel>, w: usize, h: usize, tile: usize, out: &mut [Vec3]) -> u64 {
+    shade_frame_with(gbuffer, env, lights, accel, None, w, h, tile, out)
+}
+
+/// [`shade_frame`] that takes a light's shadow tests from its mask in `vis` when it has one
+/// (see `cache_visibility`), and traces the others.
+#[allow(clippy::too_many_arguments)]
+pub fn shade_frame_with(
+    gbuffer: &GBuffer,
+    env: &EnvMap,
+    lights: &ActiveLights,
+    accel: Option<&Accel>,
+    vis: Option<&VisibilityCache>,
+    w: usize,
+    h: usize,
+    tile: usize,
+    out: &mut [Vec3],
+) -> u64 {
+    let masks: Vec<Option<&[u64]>> = lights.ids.iter().map(|id| vis.and_then(|v| v.masks.get(id)).map(Vec::as_slice)).collect();
     let tile = tile.max(1);
     let (tx, ty) = (w.div_ceil(tile), h.div_ceil(tile));
     let tiles: Vec<(Vec<Vec3>, u64)> = (0..tx * ty)
@@ -71,7 +90,7 @@ pub fn shade_frame(gbuffer: &GBuffer, env: &EnvMap, lights: &ActiveLights, accel
         .map(|k| {
             let (x0, y0) = ((k % tx) * tile, (k / tx) * tile);
             let (x1, y1) = ((x0 + tile).min(w), (y0 + tile).min(h));
-            shade_tile(gbuffer, env, lights, accel, w, (x0, y0, x1, y1))
+            shade_tile(gbuffer, env, lights, &masks, accel, w, (x0, y0, x1, y1))
         })
         .collect();
     let mut rays = 0;
@@ -87,9 +106,18 @@ pub fn shade_frame(gbuffer: &GBuffer, env: &EnvMap, lights: &ActiveLights, accel
     rays
 }
 
-fn shade_tile(gbuffer: &GBuffer, env: &EnvMap, lights: &ActiveLights, accel: Option<&Accel>, w: usize, (x0, y0, x1, y1): (usize, usize, usize, usize)) -> (Vec<Vec3>, u64) {
+fn shade_tile(
+    gbuffer: &GBuffer,
+    env: &EnvMap,
+    lights: &ActiveLights,
+    masks: &[Option<&[u64]>],
+    accel: Option<&Accel>,
+    w: usize,
+    (x0, y0, x1, y1): (usize, usize, usize, usize),
+) -> (Vec<Vec3>, u64) {
     // The tile's surface points, gathered once so the light loop runs over a dense array.
     let mut points: Vec<(usize, Vec3A, Vec3A)> = Vec::new();
+    let mut pixel_index: Vec<usize> = Vec::new();
     let mut pixels = Vec::with_capacity((x1 - x0) * (y1 - y0));
     for y in y0..y1 {
         for x in x0..x1 {
@@ -97,6 +125,7 @@ fn shade_tile(gbuffer: &GBuffer, env: &EnvMap, lights: &ActiveLights, accel: Opt
                 PrimaryHit::Miss { dir } => pixels.push(env.lookup(dir)),
                 PrimaryHit::Hit { origin, normal, .. } => {
                     points.push((pixels.len(), origin, normal));
+                    pixel_index.push(y * w + x);
                     pixels.push(Vec3::ZERO);
                 }
             }
@@ -104,17 +133,21 @@ fn shade_tile(gbuffer: &GBuffer, env: &EnvMap, lights: &ActiveLights, accel: Opt
     }
     let mut irradiance = vec![Vec3::ZERO; points.len()];
     let mut rays = 0u64;
-    for (dir, radiance) in lights.dirs.iter().zip(&lights.radiance) {
+    for ((dir, radiance), mask) in lights.dirs.iter().zip(&lights.radiance).zip(masks.iter()) {
         for (k, &(_, origin, normal)) in points.iter().enumerate() {
             let cos = normal.dot(*dir);
             if cos <= 0.0 {
                 continue;
             }
-            if let Some(a) = accel {
-                rays += 1;
-                if a.occluded(origin, *dir) {
-                    continue;
+            match (accel, mask) {
+                (Some(_), Some(m)) if !VisibilityCache::bit(m, pixel_index[k]) => continue,
+                (Some(a), None) => {
+                    rays += 1;
+                    if a.occluded(origin, *dir) {
+                        continue;
+                    }
                 }
+                _ => {}
             }
             irradiance[k] += *radiance * cos;
         }
