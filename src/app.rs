@@ -130,7 +130,7 @@ pub fn summary(p: &Played) -> String {
     let r = &p.resources;
     let n = r.stats.shadow_rays.len().max(1) as f64;
     let frames = r.frames.end - r.frames.start;
-    let shade = r.timings.per_frame_of("shade_tiles");
+    let shade = r.timings.per_frame_of("shade_tiles") + r.timings.per_frame_of("cache_visibility");
     let rays: u64 = r.stats.shadow_rays.iter().sum();
     let mean_lights = r.stats.lights_active.iter().map(|&x| x as f64).sum::<f64>() / r.stats.lights_active.len().max(1) as f64;
     let mut s = String::new();
@@ -146,7 +146,7 @@ pub fn summary(p: &Played) -> String {
     }
     s.push_str(&format!("frames {frames}, samples {}, lights {}, lights alive per frame {mean_lights:.1}\n", r.stats.samples, r.stats.lights));
     if rays > 0 && shade > 0.0 {
-        s.push_str(&format!("shadow rays {rays} ({:.0} per frame), {:.2} M rays/s in shade_tiles\n", rays as f64 / n, rays as f64 / shade / 1e6));
+        s.push_str(&format!("shadow rays {rays} ({:.0} per frame), {:.2} M rays/s in shading\n", rays as f64 / n, rays as f64 / shade / 1e6));
     }
     s.push_str(&format!("output: {}\n", p.out_dir.display()));
     s

@@ -26,7 +26,7 @@ fn every_bundled_scene_loads_and_plans() {
             let s = Scene::load(&p).unwrap_or_else(|e| panic!("{e}"));
             for v in std::iter::once("default".to_string()).chain(s.file.variants.iter().map(|v| v.name.clone())) {
                 let sv = s.clone().with_variant(&v).unwrap();
-                assert!(dibl_ecs::app::plan(&sv, &Default::default()).contains("shade_tiles"));
+                assert!(dibl_ecs::app::plan(&sv, &Default::default()).contains("shade_"), "{}: {v}", p.display());
             }
             n += 1;
         }

@@ -1,0 +1,367 @@
+//! `cluster_kmeans` — the paper's spatio-temporal light clustering (§3.2–3.3, DESIGN §1):
+//! k-means over all samples of all frames together with
+//! `D(u,v) = α·P + β·L + γ·T`, then one light per cluster.
+//!
+//! | parameter | type | default | effect |
+//! |---|---|---|---|
+//! | `k` | u32 | — | number of clusters; the paper uses 512 for 1024 samples/frame. `k ≥` samples makes every sample its own light |
+//! | `alpha` | f32 | `3.0` | α, weight of the position term `P = angle/π` |
+//! | `beta` | f32 | `3.0` | β, weight of the luminance term `L = ΔLum / max Lum` |
+//! | `gamma` | f32 | `1.0` | γ, weight of the time term `T = Δframe / F`; larger → shorter-lived lights |
+//! | `max_iterations` | u32 | `300` | cap on assignment steps (the mean update need not converge; the paper-sized sun-sky run converges in ~110) |
+//! | `seed` | `Option<u64>` | `None` = the schedule's seed | seed of the initial centres |
+//! | `init` | `Random` \| `PlusPlus` | `Random` | `Random`: k distinct samples (the paper); `PlusPlus`: k-means++ (∝ D²) seeding |
+//! | `luminance` | `Linear` \| `Log` | `Linear` | `Linear`: Lum/max (the paper); `Log`: ln(1+Lum/ref)/ln(1+max/ref), ref = smallest positive sample Lum — try it when a sun flattens `L` |
+//! | `radiance` | `SpanAverage` \| `PerFrame` | `SpanAverage` | `SpanAverage`: Eq. 8, energy spread evenly over the lifetime; `PerFrame`: each frame gets its own members' Σc (unbiased per frame), as a [`RadianceTrack`] |
+//! | `accelerate` | bool | `true` | Hamerly's triangle-inequality bounds plus a sorted-neighbour ball search (identical result, ~100× fewer distances); `false` = brute force, for comparison |
+//!
+//! ```ron
+//! clusterer: KMeans(k: 512, alpha: 3.0, beta: 3.0, gamma: 1.0),
+//! clusterer: KMeans(k: 512, init: PlusPlus, luminance: Log, radiance: PerFrame, max_iterations: 200, seed: Some(7)),
+//! ```
+//!
+//! Output: one [`Cluster`] entity per non-empty cluster, a [`ClusterId`] on every sample,
+//! and one light per cluster ([`Light`], [`Lifetime`], and with `PerFrame` a
+//! [`RadianceTrack`]): direction = normalised mean of the member directions (Eq. 7),
+//! lifetime = [min, max] member frame, radiance `R = Σc / (end − start + 1)` (Eq. 8), so
+//! `Σ R·(end − start + 1) = Σ c` exactly (up to f32 rounding of each `R`). Light and cluster
+//! ids are dense, `0..n`, in the order of each cluster's smallest member sample id.
+//! `res.reports["cluster_kmeans"]` records iterations, why it stopped (`converged`,
+//! `cycle`, `max_iterations`, `trivial`), the final Σ D, distance evaluations and re-seeds.
+//!
+//! Rules for the corner cases:
+//! - `k ≥` number of samples: no iteration; every sample is its own light.
+//! - An empty cluster after an assignment step is re-seeded with the sample farthest from
+//!   its own centroid (ties → lowest sample id) among clusters that keep a member; counted
+//!   as `empty_reseeds`. No light is ever empty.
+//! - A mean direction shorter than 1e-6 (members on opposite sides) is replaced by the
+//!   member direction most aligned with it (ties → lowest sample id): never NaN, and it
+//!   depends only on the members, so a repeated assignment really is a cycle.
+//! - `max Lum = 0` → the luminance term is 0 for every pair; one frame → the time term is 0.
+//! - Ties in the assignment go to the lowest centroid index.
+//!
+//! Speed (`cargo bench --bench clustering`, 2 threads): at the paper's size — 100 frames ×
+//! 1024 sun-sky samples, k = 512 — the run converges in 113 iterations in ~1.2 s with 136×
+//! fewer distance evaluations than brute force (~59 s); 1000 frames take ~16 s for 300
+//! iterations. `P` is evaluated as `atan2(|u×v|, u·v)/π`, equal to DESIGN's
+//! `arccos(u·v)/π` but accurate near 0 and π, which the bound tests need.
+//!
+//! Samples are sorted by [`Sample::id`] first (hecs order is arbitrary); all parallel work is
+//! over fixed chunks with f64 sums reduced in order, so lights are identical on any number
+//! of threads.
+
+mod assign;
+mod init;
+mod lloyd;
+mod metric;
+
+pub use lloyd::{fingerprint, kmeans, CycleDetector, KMeansOptions, KMeansResult, StopReason, DEGENERATE_MEAN, MARGIN};
+pub use metric::{angle_term, points, LuminanceNorm, Metric, Point, Terms};
+
+use crate::components::{Cluster, ClusterId, Lifetime, Light, RadianceTrack, Sample};
+use crate::resources::Resources;
+use crate::schedule::System;
+use crate::{Error, Result};
+use glam::DVec3;
+use hecs::{Entity, World};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Points per parallel work item. Fixed, so partitions — and results — do not depend on
+/// the thread count.
+pub const CHUNK: usize = 4096;
+
+/// How the first k centroids are chosen.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum KMeansInit {
+    /// k distinct samples uniformly at random (the paper's step 1).
+    #[default]
+    Random,
+    /// k-means++: each next centre with probability ∝ D² to the nearest chosen one.
+    PlusPlus,
+}
+
+/// How environment luminance enters the luminance term.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum LuminanceScale {
+    /// `Lum / max Lum` (paper Eq. 5).
+    #[default]
+    Linear,
+    /// `ln(1 + Lum/ref) / ln(1 + max/ref)` with `ref` the smallest positive sample luminance.
+    Log,
+}
+
+/// How a cluster's energy is spread over the frames of its lifetime.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RadianceMode {
+    /// Evenly: `R = Σc / (end − start + 1)` in every frame (paper Eq. 8; biased per frame).
+    #[default]
+    SpanAverage,
+    /// Frame `t` gets the Σc of the members drawn in frame `t` (0 if none): unbiased per
+    /// frame, with the cluster's stable direction. `Light::radiance` still holds Eq. 8.
+    PerFrame,
+}
+
+/// Which assignment step runs; both give identical results.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Assignment {
+    /// Hamerly's bounds: skips the distances the triangle inequality makes unnecessary.
+    #[default]
+    Hamerly,
+    /// Every sample against every centroid, every iteration.
+    BruteForce,
+}
+
+/// The parameters of `cluster_kmeans`, resolved (the seed is known).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KMeansParams {
+    /// Number of clusters.
+    pub k: u32,
+    /// Metric weights α, β, γ.
+    pub metric: Metric,
+    /// Cap on assignment steps (≥ 1).
+    pub max_iterations: u32,
+    /// Seed of the initial centres.
+    pub seed: u64,
+    /// Initialisation.
+    pub init: KMeansInit,
+    /// Luminance term's scale.
+    pub luminance: LuminanceScale,
+    /// How radiance is spread over a lifetime.
+    pub radiance: RadianceMode,
+    /// Assignment algorithm.
+    pub assignment: Assignment,
+}
+
+impl KMeansParams {
+    /// The paper's setting with `k` clusters: α=3, β=3, γ=1, random init, linear luminance,
+    /// Eq. 8 radiance, Hamerly assignment, at most [`DEFAULT_MAX_ITERATIONS`] steps.
+    pub const fn paper(k: u32, seed: u64) -> KMeansParams {
+        KMeansParams {
+            k,
+            metric: Metric::PAPER,
+            max_iterations: DEFAULT_MAX_ITERATIONS,
+            seed,
+            init: KMeansInit::Random,
+            luminance: LuminanceScale::Linear,
+            radiance: RadianceMode::SpanAverage,
+            assignment: Assignment::Hamerly,
+        }
+    }
+}
+
+/// Default α (paper).
+pub fn default_alpha() -> f32 {
+    3.0
+}
+/// Default β (paper).
+pub fn default_beta() -> f32 {
+    3.0
+}
+/// Default γ (paper).
+pub fn default_gamma() -> f32 {
+    1.0
+}
+/// Default cap on assignment steps: k-means with this metric converges slowly on a moving
+/// sun (≈110 steps at 100 frames × 1024 samples, k = 512), and Hamerly steps are cheap.
+pub const DEFAULT_MAX_ITERATIONS: u32 = 300;
+
+/// Default cap on assignment steps ([`DEFAULT_MAX_ITERATIONS`]).
+pub fn default_max_iterations() -> u32 {
+    DEFAULT_MAX_ITERATIONS
+}
+/// Default of `accelerate`.
+pub fn default_accelerate() -> bool {
+    true
+}
+
+/// A light made from one cluster, before it is spawned.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MadeLight {
+    /// Direction and span-average radiance (Eq. 7, Eq. 8).
+    pub light: Light,
+    /// `[min, max]` member frame.
+    pub lifetime: Lifetime,
+    /// Per-frame radiance (`PerFrame` mode only).
+    pub track: Option<RadianceTrack>,
+}
+
+/// Everything [`cluster_samples`] makes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClusteringOutput {
+    /// The iteration's outcome (its `assignment` indexes `0..k`, before compaction).
+    pub result: KMeansResult,
+    /// The luminance normaliser used.
+    pub norm: LuminanceNorm,
+    /// F, the frame count the time term divides by.
+    pub frames: u32,
+    /// Dense cluster (= light) id of each input sample, in input order.
+    pub ids: Vec<u32>,
+    /// One per non-empty cluster, by id.
+    pub clusters: Vec<Cluster>,
+    /// One per cluster, by id.
+    pub lights: Vec<MadeLight>,
+}
+
+/// Cluster `samples` (any order; they are sorted by id first) into lights. `frame_count` is
+/// F; a sample from a later frame raises it to `max frame + 1` so `T` stays in [0, 1).
+pub fn cluster_samples(samples: &[Sample], frame_count: u32, params: &KMeansParams) -> Result<ClusteringOutput> {
+    let mut order: Vec<usize> = (0..samples.len()).collect();
+    order.sort_by_key(|&i| samples[i].id);
+    let sorted: Vec<Sample> = order.iter().map(|&i| samples[i]).collect();
+    let frames = sorted.iter().map(|s| s.frame.saturating_add(1)).max().unwrap_or(1).max(frame_count).max(1);
+    let norm = LuminanceNorm::new(&sorted, params.luminance);
+    let pts = points(&sorted, frames, &norm)?;
+    let opts = KMeansOptions {
+        // k = 0 cannot come from a scene (validation); through the API it acts as 1.
+        k: params.k.max(1) as usize,
+        metric: params.metric,
+        max_iterations: params.max_iterations.max(1),
+        init: params.init,
+        assignment: params.assignment,
+        seed: params.seed,
+    };
+    let result = kmeans(&pts, &opts);
+
+    // Dense ids in order of first member: samples are in id order, so the first sample seen
+    // of a cluster is its smallest id.
+    const NONE: u32 = u32::MAX;
+    let mut dense = vec![NONE; result.centroids.len()];
+    let mut source: Vec<usize> = Vec::new();
+    let mut sorted_ids = Vec::with_capacity(sorted.len());
+    for &c in &result.assignment {
+        if dense[c as usize] == NONE {
+            dense[c as usize] = source.len() as u32;
+            source.push(c as usize);
+        }
+        sorted_ids.push(dense[c as usize]);
+    }
+    let m = source.len();
+    let (mut sum, mut start, mut end, mut count) = (vec![DVec3::ZERO; m], vec![u32::MAX; m], vec![0u32; m], vec![0u32; m]);
+    for (s, &id) in sorted.iter().zip(&sorted_ids) {
+        let id = id as usize;
+        sum[id] += s.weight.as_dvec3();
+        start[id] = start[id].min(s.frame);
+        end[id] = end[id].max(s.frame);
+        count[id] += 1;
+    }
+    let mut tracks: Option<Vec<Vec<DVec3>>> =
+        (params.radiance == RadianceMode::PerFrame).then(|| (0..m).map(|j| vec![DVec3::ZERO; (end[j] - start[j] + 1) as usize]).collect());
+    if let Some(tracks) = tracks.as_mut() {
+        for (s, &id) in sorted.iter().zip(&sorted_ids) {
+            let id = id as usize;
+            tracks[id][(s.frame - start[id]) as usize] += s.weight.as_dvec3();
+        }
+    }
+    let mut clusters = Vec::with_capacity(m);
+    let mut lights = Vec::with_capacity(m);
+    for j in 0..m {
+        let c = &result.centroids[source[j]];
+        let dir = c.dir.as_vec3().normalize();
+        let lifetime = Lifetime { start: start[j], end: end[j] };
+        clusters.push(Cluster {
+            id: j as u32,
+            dir,
+            luminance: norm.luminance(c.lum) as f32,
+            time: (c.time * frames as f64) as f32,
+            members: count[j],
+        });
+        lights.push(MadeLight {
+            light: Light { id: j as u32, dir, radiance: (sum[j] / lifetime.frames() as f64).as_vec3() },
+            lifetime,
+            track: tracks.as_ref().map(|t| RadianceTrack(t[j].iter().map(|v| v.as_vec3()).collect())),
+        });
+    }
+    let mut ids = vec![0u32; samples.len()];
+    for (&i, &id) in order.iter().zip(&sorted_ids) {
+        ids[i] = id;
+    }
+    Ok(ClusteringOutput { result, norm, frames, ids, clusters, lights })
+}
+
+/// The report `cluster_kmeans` files under `res.reports["cluster_kmeans"]`.
+pub fn report(out: &ClusteringOutput, params: &KMeansParams, seconds: f64) -> serde_json::Value {
+    let r = &out.result;
+    let n = r.assignment.len() as u64;
+    let (cycle_first, cycle_period) = match r.stop {
+        StopReason::Cycle { first, period } => (Some(first), Some(period)),
+        _ => (None, None),
+    };
+    serde_json::json!({
+        "k": params.k,
+        "samples": n,
+        "clusters": out.clusters.len(),
+        "frames": out.frames,
+        "iterations": r.iterations,
+        "stop": r.stop.as_str(),
+        "converged": matches!(r.stop, StopReason::Converged | StopReason::Trivial),
+        "cycle_first": cycle_first,
+        "cycle_period": cycle_period,
+        "changes": r.changes,
+        "distance_sum": r.distance_sum,
+        "mean_distance": if n > 0 { r.distance_sum / n as f64 } else { 0.0 },
+        "distance_evals": r.distance_evals,
+        "brute_force_evals": r.iterations as u64 * n * r.centroids.len() as u64,
+        "bound_evals": r.bound_evals,
+        "init_evals": r.init_evals,
+        "reseed_evals": r.reseed_evals,
+        "empty_reseeds": r.reseeds,
+        "degenerate_means": r.degenerate_means,
+        "max_luminance": out.norm.max,
+        "log_reference_luminance": out.norm.reference,
+        "alpha": params.metric.alpha,
+        "beta": params.metric.beta,
+        "gamma": params.metric.gamma,
+        "init": params.init,
+        "luminance": params.luminance,
+        "radiance": params.radiance,
+        "assignment": params.assignment,
+        "seed": params.seed,
+        "seconds": seconds,
+    })
+}
+
+/// Clusters every sample of every frame into lights (see the module doc).
+pub struct ClusterKMeans {
+    /// The parameters.
+    pub params: KMeansParams,
+}
+
+impl System for ClusterKMeans {
+    fn name(&self) -> &'static str {
+        "cluster_kmeans"
+    }
+
+    fn params(&self) -> String {
+        let p = &self.params;
+        format!(
+            "k={} alpha={} beta={} gamma={} max_iterations={} seed={} init={:?} luminance={:?} radiance={:?} accelerate={}",
+            p.k,
+            p.metric.alpha,
+            p.metric.beta,
+            p.metric.gamma,
+            p.max_iterations,
+            p.seed,
+            p.init,
+            p.luminance,
+            p.radiance,
+            p.assignment == Assignment::Hamerly
+        )
+    }
+
+    fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
+        let t0 = Instant::now();
+        let (entities, samples): (Vec<Entity>, Vec<Sample>) = world.query::<(Entity, &Sample)>().iter().map(|(e, s)| (e, *s)).unzip();
+        let out = cluster_samples(&samples, res.frame_count, &self.params)?;
+        for (&e, &id) in entities.iter().zip(&out.ids) {
+            world.insert_one(e, ClusterId(id)).map_err(|err| Error::System { system: "cluster_kmeans", message: err.to_string() })?;
+        }
+        world.spawn_batch(out.clusters.iter().map(|c| (*c,)));
+        let (tracked, plain): (Vec<&MadeLight>, Vec<&MadeLight>) = out.lights.iter().partition(|l| l.track.is_some());
+        world.spawn_batch(plain.into_iter().map(|l| (l.light, l.lifetime)));
+        world.spawn_batch(tracked.into_iter().map(|l| (l.light, l.lifetime, l.track.clone().unwrap_or(RadianceTrack(Vec::new())))));
+        res.stats.lights += out.lights.len() as u64;
+        res.reports.insert(self.name().into(), report(&out, &self.params, t0.elapsed().as_secs_f64()));
+        Ok(())
+    }
+}
