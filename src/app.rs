@@ -67,6 +67,9 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
     if frames.start >= frames.end || frames.end > frame_count {
         return Err(Error::value(&scene.path, "--frames", format!("range {}..{} is empty or outside the VEM's 0..{frame_count}", frames.start, frames.end)));
     }
+    if opts.lights.is_some() && !scene.schedule.shading.uses_lights() {
+        return Err(Error::value(&scene.path, "--lights", "the selected schedule's shading does not use lights (it is a Reference)"));
+    }
     create_dir(&out_dir)?;
     remove_stale_temp_files(&out_dir);
     let mut schedule = build_schedule(&scene, &opts.run_options());
@@ -130,7 +133,7 @@ pub fn summary(p: &Played) -> String {
     let r = &p.resources;
     let n = r.stats.shadow_rays.len().max(1) as f64;
     let frames = r.frames.end - r.frames.start;
-    let shade = r.timings.per_frame_of("shade_tiles") + r.timings.per_frame_of("cache_visibility");
+    let shade = ["shade_tiles", "cache_visibility", "shade_reference"].iter().map(|s| r.timings.per_frame_of(s)).sum::<f64>();
     let rays: u64 = r.stats.shadow_rays.iter().sum();
     let mean_lights = r.stats.lights_active.iter().map(|&x| x as f64).sum::<f64>() / r.stats.lights_active.len().max(1) as f64;
     let mut s = String::new();

@@ -23,6 +23,7 @@ pub mod accel;
 pub mod app;
 pub mod camera;
 pub mod color;
+pub mod compare;
 pub mod components;
 pub mod envmap;
 pub mod error;

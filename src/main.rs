@@ -47,6 +47,30 @@ enum Command {
         #[arg(long)]
         variant: Option<String>,
     },
+    /// Play every schedule of a scene (default and variants) and score each against ground
+    /// truth: report.md/csv/json, error_vs_time and inconsistency plots, preview strips.
+    Compare {
+        /// Scene file (RON); default the built-in scene.
+        scene: Option<PathBuf>,
+        /// Output folder (default: the scene's output.dir, else out/<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Reference cache folder (default: .reference-cache beside the output folder).
+        #[arg(long)]
+        cache: Option<PathBuf>,
+        /// Recompute the reference even if it is cached.
+        #[arg(long)]
+        no_cache: bool,
+        /// Samples per pixel of the reference (overrides the scene's `reference` variant).
+        #[arg(long)]
+        reference_spp: Option<u32>,
+        /// Only these variants (comma-separated names; `default` is the file's schedule).
+        #[arg(long, value_delimiter = ',')]
+        variants: Option<Vec<String>>,
+        /// Frames shown in the side-by-side preview strips.
+        #[arg(long, default_value_t = 3)]
+        previews: usize,
+    },
     /// Write the scene's video environment map frames as EXR files.
     Vem {
         /// Scene file (RON); default the built-in scene.
@@ -90,6 +114,13 @@ fn run(cli: Cli) -> Result<()> {
             println!("frames: {}", played.out_dir.join("frames").display());
         }
         Command::Plan { scene, variant } => print!("{}", app::plan(&load(scene.as_deref(), variant.as_deref())?, &PlayOptions::default())),
+        Command::Compare { scene, out, cache, no_cache, reference_spp, variants, previews } => {
+            let s = load(scene.as_deref(), None)?;
+            let opts = dibl_ecs::compare::CompareOptions { out, cache, no_cache, reference_spp, variants, previews, progress: true };
+            let r = dibl_ecs::compare::compare(&s, &opts)?;
+            print!("{}", dibl_ecs::compare::summary(&r));
+            println!("report: {}", r.out_dir.join("report.md").display());
+        }
         Command::Vem { scene, out } => {
             let s = load(scene.as_deref(), None)?;
             let paths = app::write_vem(&s, &out)?;

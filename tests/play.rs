@@ -106,6 +106,15 @@ fn plan_lists_only_what_the_scene_needs() {
         assert!(!text.contains(s), "{s} scheduled without need:\n{text}");
     }
     assert!(text.contains("shade_tiles") && text.contains("trace_primary"));
+    // Reference shading samples per pixel: no sampler, clusterer, activation or light files.
+    let reference = dir.join("reference.ron");
+    std::fs::write(&reference, TINY.replace("clusterer: PerFrame", "clusterer: PerFrame, shading: Reference(spp: 4)")).unwrap();
+    let r = dibl(&["plan", reference.to_str().unwrap()], "1");
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(text.contains("shade_reference") && text.contains("build_bvh"), "{text}");
+    for s in ["sample_importance", "cluster_per_frame", "activate_lights", "save_lights", "write_light_figure"] {
+        assert!(!text.contains(s), "{s} scheduled for a reference:\n{text}");
+    }
 }
 
 #[test]

@@ -4,8 +4,12 @@
 mod common;
 
 mod activation;
+mod bad_input;
 mod clustering;
+mod compare;
+mod metrics;
 mod play;
 mod sampling;
 mod scene;
 mod shading;
+mod stability;

@@ -5,14 +5,24 @@
 //! | (always, with geometry) | `build_bvh` | `bvh.rs` |
 //! | (always) | `trace_primary` | `primary.rs` |
 //! | `Tiles(tile_size: 16, shadows: true)` | `shade_tiles` | `tiles.rs` |
+//! | `Reference(spp: 1024, mis: false, same_every_frame: true, shadows: true)` | `shade_reference` | `reference.rs` |
+//!
+//! `Reference` is ground truth (per-pixel importance sampling of the frame's environment)
+//! and, with a small `spp` and fresh random numbers, the per-pixel importance-sampling
+//! method. It needs no lights: a schedule with it skips sampling, clustering and
+//! activation ([`ShadingConfig::uses_lights`]).
 
 mod bvh;
 mod primary;
+mod reference;
 mod tiles;
+mod visibility;
 
 pub use bvh::BuildBvh;
 pub use primary::TracePrimary;
-pub use tiles::{shade_frame, ShadeTiles};
+pub use reference::{render_reference, ReferenceImage, ReferenceParams, ShadeReference, PIXEL_FILTER};
+pub use tiles::{shade_frame, shade_frame_with, ShadeTiles};
+pub use visibility::CacheVisibility;
 
 use crate::scene::validate::{count, Invalid};
 use crate::schedule::System;
@@ -31,6 +41,27 @@ pub enum ShadingConfig {
         #[serde(default = "yes")]
         shadows: bool,
     },
+    /// Per-pixel importance sampling of the frame's environment with `spp` samples per
+    /// pixel: ground truth at high `spp` (see `reference.rs` for the parameter table).
+    Reference {
+        /// Samples per pixel, M.
+        #[serde(default = "reference_spp")]
+        spp: u32,
+        /// Alternate environment and cosine-hemisphere samples, balance heuristic.
+        #[serde(default)]
+        mis: bool,
+        /// The same random numbers in every frame (per pixel and sample index), so the
+        /// reference's own noise largely cancels in temporal differences.
+        #[serde(default = "yes")]
+        same_every_frame: bool,
+        /// Trace shadow rays.
+        #[serde(default = "yes")]
+        shadows: bool,
+    },
+}
+
+fn reference_spp() -> u32 {
+    1024
 }
 
 fn tile_size() -> u32 {
@@ -51,7 +82,15 @@ impl ShadingConfig {
     pub fn validate(&self, field: &str) -> Result<(), Invalid> {
         match self {
             ShadingConfig::Tiles { tile_size, .. } => count(&format!("{field}.tile_size"), *tile_size as u64, 1, 4096),
+            ShadingConfig::Reference { spp, .. } => count(&format!("{field}.spp"), *spp as u64, 1, 1 << 24),
         }
+    }
+
+    /// True when the shader lights the frame from the active lights (so the schedule needs
+    /// sampling, clustering and activation); false for `Reference`, which samples the
+    /// environment per pixel itself.
+    pub fn uses_lights(&self) -> bool {
+        matches!(self, ShadingConfig::Tiles { .. })
     }
 }
 
@@ -59,5 +98,8 @@ impl ShadingConfig {
 pub fn build(cfg: &ShadingConfig) -> Box<dyn System> {
     match *cfg {
         ShadingConfig::Tiles { tile_size, shadows } => Box::new(ShadeTiles { tile_size, shadows }),
+        ShadingConfig::Reference { spp, mis, same_every_frame, shadows } => {
+            Box::new(ShadeReference::new(spp, mis, same_every_frame, shadows))
+        }
     }
 }

@@ -1,0 +1,629 @@
+//! `dibl-ecs compare scene.ron`: every schedule of a scene (the default and each variant)
+//! played on the same VEM and scored against ground truth, with cost, error, temporal
+//! inconsistency and brightness, as tables, plots and preview strips.
+//!
+//! **Ground truth** is the `shade_reference` estimator (per-pixel importance sampling of
+//! each frame, `systems/shading/reference.rs`): the scene's variant named `reference` if it
+//! has one (its `shading` must be `Reference(..)`, its `seed` seeds it), else
+//! `Reference(spp: 1024, same_every_frame: true)` with the default schedule's seed; the
+//! `spp` can be overridden ([`CompareOptions::reference_spp`]). The `reference` variant is
+//! not scored as a method. Reference frames are cached in
+//! `<cache>/<hash>/NNNN.exr` (+ `NNNN-halfdiff.exr`, `NNNN.json`), keyed by a hash of the
+//! serialised camera, geometry, environment and reference parameters and of the bytes of
+//! every file they name, so repeated comparisons do not recompute them.
+//!
+//! **Methods** are played with [`app::play`] into `<out>/<variant>/` (EXR frames forced on)
+//! and read back frame by frame. Variants named `group@budget` (e.g. `is@64`, `is@128`)
+//! form one curve per group in `error_vs_time`; any other name is a point of its own.
+//!
+//! **Cost** of a method: `preprocess` = its preprocess systems other than the shared setup
+//! (`load_environment`, `load_geometry`, `build_bvh`, `trace_primary`, light files), i.e.
+//! sampling and clustering; `per frame` = its per-frame systems other than `write_frame`
+//! (activation and shading); `total = preprocess + Σ per frame`.
+//!
+//! **Outputs** in `<out>/`: `report.md`, `report.csv` (one row per variant),
+//! `report-frames.csv` (one row per variant and frame), `report.json` (both),
+//! `error_vs_time.png`/`.svg`, `inconsistency.png`/`.svg`, `preview_NNNN.png` (reference |
+//! each variant, for a few frames). Metrics are those of [`crate::systems::metrics`].
+
+mod plot;
+mod report;
+
+pub use report::summary;
+
+use crate::app::{self, PlayOptions};
+use crate::color::ToneMap;
+use crate::envmap::io::{decode_env, write_exr, DEFAULT_MAX_TEXELS};
+use crate::envmap::source::{load_frame, pattern_path};
+use crate::envmap::{Distribution2D, EnvMap};
+use crate::io::{create_dir, write_bytes_atomic};
+use crate::resources::{PrimaryHit, Resources};
+use crate::scene::{EnvironmentConfig, Format, GeometryConfig, Scene};
+use crate::schedule::System;
+use crate::systems::metrics::{brightness, inconsistency, intensity, FrameError, Intensity};
+use crate::systems::output::frame_path;
+use crate::systems::shading::{render_reference, ReferenceParams, ShadingConfig, PIXEL_FILTER};
+use crate::systems::{geometry::LoadGeometry, shading};
+use crate::{Error, Result};
+use glam::Vec3;
+use hecs::World;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Options of [`compare`].
+#[derive(Clone, Debug)]
+pub struct CompareOptions {
+    /// Output folder; default the scene's `output.dir`, else `out/<scene name>`.
+    pub out: Option<PathBuf>,
+    /// Reference cache folder; default `.reference-cache` beside the output folder.
+    pub cache: Option<PathBuf>,
+    /// Recompute the reference even if it is cached (the cache is then overwritten).
+    pub no_cache: bool,
+    /// Samples per pixel of the reference, overriding the scene's.
+    pub reference_spp: Option<u32>,
+    /// Compare only these variants (`default` names the file's schedule); default all.
+    pub variants: Option<Vec<String>>,
+    /// Number of frames shown in preview strips (evenly spaced, first and last included).
+    pub previews: usize,
+    /// Progress bars and one line per step on stderr.
+    pub progress: bool,
+}
+
+impl Default for CompareOptions {
+    fn default() -> Self {
+        CompareOptions { out: None, cache: None, no_cache: false, reference_spp: None, variants: None, previews: 3, progress: false }
+    }
+}
+
+/// Everything `compare` measured; `report.json` is this, serialised.
+#[derive(Clone, Debug, Serialize)]
+pub struct CompareReport {
+    /// Scene file.
+    pub scene: String,
+    /// Scene name.
+    pub name: String,
+    /// Output folder.
+    pub out_dir: PathBuf,
+    /// Frames of the VEM (all are rendered).
+    pub frames: u32,
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// Preview exposure (stops) and tone map: they define the intensities.
+    pub exposure: f32,
+    /// Preview tone map.
+    pub tone_map: ToneMap,
+    /// Pixels that see geometry (the brightness ratio's pixel set).
+    pub surface_pixels: usize,
+    /// The metric definitions, in words.
+    pub definitions: Vec<String>,
+    /// Ground truth and its own noise.
+    pub reference: ReferenceSummary,
+    /// One entry per method, in run order.
+    pub variants: Vec<VariantSummary>,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+}
+
+/// The reference: how it was made, what it cost, how noisy it is.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReferenceSummary {
+    /// Estimator parameters.
+    pub params: ReferenceParams,
+    /// Pixel filter of reference and methods.
+    pub pixel_filter: String,
+    /// Cache folder of these frames.
+    pub cache_dir: PathBuf,
+    /// Frames rendered in this run (the others came from the cache).
+    pub frames_rendered: u32,
+    /// Seconds of rendering, as recorded when each frame was rendered.
+    pub seconds: f64,
+    /// Shadow rays over all frames.
+    pub shadow_rays: u64,
+    /// Estimated RMSE of the reference itself (RMS of the half-sample difference), mean
+    /// over frames: linear, display.
+    pub noise_rmse: [f64; 2],
+    /// Estimated floor of E(t) set by the reference's own noise, mean over frame pairs:
+    /// linear, display.
+    pub noise_e: [f64; 2],
+    /// Per frame.
+    pub per_frame: Vec<ReferenceFrame>,
+}
+
+/// One reference frame.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReferenceFrame {
+    /// Frame.
+    pub frame: u32,
+    /// Seconds it took to render.
+    pub seconds: f64,
+    /// Whether it came from the cache.
+    pub cached: bool,
+    /// Shadow rays.
+    pub shadow_rays: u64,
+    /// Estimated RMSE of this frame of the reference: linear, display.
+    pub noise_rmse: [f64; 2],
+    /// Estimated E(t) floor for the pair (t, t+1): linear, display; `None` for the last frame.
+    pub noise_e: Option<[f64; 2]>,
+}
+
+/// One method's cost and scores.
+#[derive(Clone, Debug, Serialize)]
+pub struct VariantSummary {
+    /// Variant name (`default` for the file's schedule).
+    pub name: String,
+    /// Curve it belongs to in `error_vs_time` (the name before `@`).
+    pub group: String,
+    /// The schedule as configured.
+    pub schedule: crate::scene::ScheduleConfig,
+    /// Folder of its frames and `run.json`.
+    pub dir: PathBuf,
+    /// Mean number of lights alive per frame (`None` for per-pixel shading).
+    pub lights_alive: Option<f64>,
+    /// Seconds of the method's preprocess (sampling, clustering).
+    pub preprocess_seconds: f64,
+    /// Seconds of the shared setup (environment, geometry, BVH, primary rays).
+    pub setup_seconds: f64,
+    /// Mean seconds per frame (activation and shading).
+    pub per_frame_seconds: f64,
+    /// `preprocess + Σ per frame`, seconds.
+    pub total_seconds: f64,
+    /// Shadow rays over all frames.
+    pub shadow_rays: u64,
+    /// Mean RMSE over frames: linear, display.
+    pub rmse: [f64; 2],
+    /// Mean relMSE over frames: linear, display.
+    pub rel_mse: [f64; 2],
+    /// Mean E(t) over frame pairs: linear, display.
+    pub e: [f64; 2],
+    /// Brightness ratio: mean, min, max over frames.
+    pub brightness: [f64; 3],
+    /// The systems' own reports (e.g. clustering iterations), from `run.json`.
+    pub reports: serde_json::Value,
+    /// Per frame.
+    pub per_frame: Vec<VariantFrame>,
+}
+
+/// One frame of one method.
+#[derive(Clone, Debug, Serialize)]
+pub struct VariantFrame {
+    /// Frame.
+    pub frame: u32,
+    /// Lights alive.
+    pub lights_alive: Option<u32>,
+    /// Shadow rays.
+    pub shadow_rays: Option<u64>,
+    /// Seconds of activation and shading.
+    pub seconds: f64,
+    /// RMSE: linear, display.
+    pub rmse: [f64; 2],
+    /// relMSE: linear, display.
+    pub rel_mse: [f64; 2],
+    /// E(t) of the pair (t, t+1): linear, display; `None` for the last frame.
+    pub e: Option<[f64; 2]>,
+    /// Brightness ratio.
+    pub brightness: f64,
+}
+
+/// Systems whose time is shared by every method and not counted as its cost.
+const SHARED_SETUP: [&str; 6] = ["load_environment", "load_geometry", "build_bvh", "trace_primary", "save_lights", "load_lights"];
+
+/// Bump when the reference estimator changes, so old caches are not reused.
+const REFERENCE_CACHE_VERSION: u32 = 1;
+
+fn fail(message: impl Into<String>) -> Error {
+    Error::System { system: "compare", message: message.into() }
+}
+
+/// How intensities are made from linear RGB.
+#[derive(Clone, Copy)]
+struct Look {
+    exposure: f32,
+    tone_map: ToneMap,
+}
+
+impl Look {
+    fn both(self, img: &[Vec3]) -> [Vec<f32>; 2] {
+        Intensity::BOTH.map(|i| intensity(img, i, self.exposure, self.tone_map))
+    }
+}
+
+/// Run every method of `scene` and the reference, score them and write the report files.
+pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
+    let out_dir = opts.out.clone().unwrap_or_else(|| app::default_out_dir(scene));
+    create_dir(&out_dir)?;
+    let params = reference_params(scene, opts)?;
+    let methods = method_names(scene, opts)?;
+    let look = Look { exposure: scene.file.output.exposure, tone_map: scene.file.output.tone_map };
+    let frames = scene.file.environment.frame_count();
+    let shown = preview_frames(frames, opts.previews);
+    let cache_root = opts.cache.clone().unwrap_or_else(|| out_dir.parent().unwrap_or(Path::new(".")).join(".reference-cache"));
+    let truth = reference_pass(scene, &params, &cache_root, opts, &shown, look)?;
+    let mut variants = Vec::new();
+    let mut previews: Vec<(String, Vec<Vec<Vec3>>)> = vec![("reference".into(), truth.previews.clone())];
+    for (k, name) in methods.iter().enumerate() {
+        if opts.progress {
+            eprintln!("compare: variant `{name}` ({}/{})", k + 1, methods.len());
+        }
+        let (summary, shots) = run_method(scene, name, &out_dir, &truth, opts, &shown, look)?;
+        previews.push((name.clone(), shots));
+        variants.push(summary);
+    }
+    let mut report = CompareReport {
+        scene: scene.path.display().to_string(),
+        name: scene.name().to_string(),
+        out_dir: out_dir.clone(),
+        frames,
+        width: scene.file.camera.width,
+        height: scene.file.camera.height,
+        exposure: look.exposure,
+        tone_map: look.tone_map,
+        surface_pixels: truth.mask.iter().filter(|&&m| m).count(),
+        definitions: report::definitions(),
+        reference: truth.summary,
+        variants,
+        files: Vec::new(),
+    };
+    report::write_all(&mut report, &shown, &previews)?;
+    Ok(report)
+}
+
+/// The ground truth's parameters: the `reference` variant's, else the defaults.
+fn reference_params(scene: &Scene, opts: &CompareOptions) -> Result<ReferenceParams> {
+    let mut p = ReferenceParams { spp: 1024, mis: false, same_every_frame: true, shadows: true, seed: scene.file.schedule.seed };
+    if let Some(v) = scene.file.variants.iter().find(|v| v.name == "reference") {
+        match v.schedule.shading {
+            ShadingConfig::Reference { spp, mis, same_every_frame, shadows } => {
+                p = ReferenceParams { spp, mis, same_every_frame, shadows, seed: v.schedule.seed }
+            }
+            _ => {
+                return Err(Error::value(
+                    &scene.path,
+                    "variants.reference.schedule.shading",
+                    "the variant named `reference` is ground truth: its shading must be `Reference(..)`",
+                ))
+            }
+        }
+    }
+    if let Some(spp) = opts.reference_spp {
+        if spp == 0 {
+            return Err(fail("--reference-spp must be ≥ 1"));
+        }
+        p.spp = spp;
+    }
+    Ok(p)
+}
+
+/// The methods to play: `default` and every variant but `reference`, or the chosen ones.
+fn method_names(scene: &Scene, opts: &CompareOptions) -> Result<Vec<String>> {
+    let all: Vec<String> = std::iter::once("default".to_string())
+        .chain(scene.file.variants.iter().map(|v| v.name.clone()).filter(|n| n != "reference"))
+        .collect();
+    match &opts.variants {
+        None => Ok(all),
+        Some(chosen) => {
+            for c in chosen {
+                if !all.contains(c) {
+                    return Err(Error::value(&scene.path, "variants", format!("no method variant named `{c}`; known: {}", all.join(", "))));
+                }
+            }
+            Ok(all.into_iter().filter(|n| chosen.contains(n)).collect())
+        }
+    }
+}
+
+/// `count` frames evenly spaced over `0..frames`, first and last included, ascending.
+fn preview_frames(frames: u32, count: usize) -> Vec<u32> {
+    let mut v: Vec<u32> = match count {
+        0 => Vec::new(),
+        1 => vec![frames / 2],
+        c => (0..c).map(|k| ((k as f64 * (frames - 1) as f64 / (c - 1) as f64).round()) as u32).collect(),
+    };
+    v.dedup();
+    v
+}
+
+/// Reference intensities kept for scoring the methods, plus what the report needs.
+struct Truth {
+    summary: ReferenceSummary,
+    /// Per frame: [linear, display] intensities.
+    intensities: Vec<[Vec<f32>; 2]>,
+    /// Linear RGB of the preview frames.
+    previews: Vec<Vec<Vec3>>,
+    /// Pixels that see geometry.
+    mask: Vec<bool>,
+}
+
+/// Per-frame reference statistics stored beside the cached images.
+#[derive(Serialize, serde::Deserialize)]
+struct CachedFrame {
+    seconds: f64,
+    shadow_rays: u64,
+}
+
+/// Render (or read from the cache) every reference frame and measure its own noise.
+fn reference_pass(
+    scene: &Scene,
+    p: &ReferenceParams,
+    cache_root: &Path,
+    opts: &CompareOptions,
+    shown: &[u32],
+    look: Look,
+) -> Result<Truth> {
+    let key = cache_key(scene, p)?;
+    let dir = cache_root.join(format!("{:016x}", fnv1a(key.as_bytes())));
+    create_dir(&dir)?;
+    write_bytes_atomic(&dir.join("key.json"), key.as_bytes())?;
+    // The G-buffer and BVH, as `play` makes them.
+    let mut world = World::new();
+    let mut res = Resources::new(Arc::new(scene.clone()), dir.clone());
+    if !scene.file.geometry.is_empty() {
+        for s in [&mut LoadGeometry as &mut dyn System, &mut shading::BuildBvh] {
+            s.run(&mut world, &mut res)?;
+        }
+    }
+    shading::TracePrimary.run(&mut world, &mut res)?;
+    let gbuffer = res.gbuffer.take().ok_or_else(|| fail("trace_primary made no G-buffer"))?;
+    let mask: Vec<bool> = gbuffer.pixels.iter().map(|h| matches!(h, PrimaryHit::Hit { .. })).collect();
+    let (w, n) = (res.camera.width as usize, res.camera.pixel_count());
+    let frames = scene.file.environment.frame_count();
+    let bar = progress_bar(opts.progress, frames, "reference");
+    let mut summary = ReferenceSummary {
+        params: *p,
+        pixel_filter: PIXEL_FILTER.into(),
+        cache_dir: dir.clone(),
+        frames_rendered: 0,
+        seconds: 0.0,
+        shadow_rays: 0,
+        noise_rmse: [0.0; 2],
+        noise_e: [0.0; 2],
+        per_frame: Vec::new(),
+    };
+    let (mut intensities, mut previews) = (Vec::new(), Vec::new());
+    let mut prev_d: Option<[Vec<f32>; 2]> = None;
+    for t in 0..frames {
+        let (mean_p, diff_p, stats_p) =
+            (dir.join(format!("{t:04}.exr")), dir.join(format!("{t:04}-halfdiff.exr")), dir.join(format!("{t:04}.json")));
+        let cached = if opts.no_cache { None } else { read_cached(&mean_p, &diff_p, &stats_p, n) };
+        let (mean, diff, stats, was_cached) = match cached {
+            Some((m, d, s)) => (m, d, s, true),
+            None => {
+                let env = load_frame(&scene.file.environment, &scene.file.input, &scene.assets, t)?.0;
+                let t0 = Instant::now();
+                let dist = Distribution2D::new(&env);
+                let img = render_reference(&gbuffer, &env, &dist, res.accel.as_ref(), w, p, t);
+                let stats = CachedFrame { seconds: t0.elapsed().as_secs_f64(), shadow_rays: img.shadow_rays };
+                write_exr(&mean_p, w, n / w.max(1), &img.mean)?;
+                write_exr(&diff_p, w, n / w.max(1), &img.half_diff)?;
+                write_bytes_atomic(&stats_p, &serde_json::to_vec(&stats).map_err(|e| fail(e.to_string()))?)?;
+                summary.frames_rendered += 1;
+                (img.mean, img.half_diff, stats, false)
+            }
+        };
+        // Own noise from the half-sample estimates A = F + D, B = F − D, per intensity.
+        let a: Vec<Vec3> = mean.iter().zip(&diff).map(|(f, d)| *f + *d).collect();
+        let b: Vec<Vec3> = mean.iter().zip(&diff).map(|(f, d)| *f - *d).collect();
+        let (ia, ib) = (look.both(&a), look.both(&b));
+        let d: [Vec<f32>; 2] = [0, 1].map(|k| ia[k].iter().zip(&ib[k]).map(|(x, y)| 0.5 * (x - y)).collect());
+        let noise_rmse = [0, 1].map(|k| (d[k].iter().map(|&x| x as f64 * x as f64).sum::<f64>() / n.max(1) as f64).sqrt());
+        if let Some(pd) = &prev_d {
+            let e = [0, 1].map(|k| inconsistency(&pd[k], &d[k], &vec![0.0; n], &vec![0.0; n]));
+            if let Some(last) = summary.per_frame.last_mut() {
+                last.noise_e = Some(e);
+            }
+        }
+        prev_d = Some(d);
+        summary.seconds += stats.seconds;
+        summary.shadow_rays += stats.shadow_rays;
+        summary.per_frame.push(ReferenceFrame {
+            frame: t,
+            seconds: stats.seconds,
+            cached: was_cached,
+            shadow_rays: stats.shadow_rays,
+            noise_rmse,
+            noise_e: None,
+        });
+        if shown.contains(&t) {
+            previews.push(mean.clone());
+        }
+        intensities.push(look.both(&mean));
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+    }
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let f = summary.per_frame.len().max(1) as f64;
+    summary.noise_rmse = [0, 1].map(|k| summary.per_frame.iter().map(|r| r.noise_rmse[k]).sum::<f64>() / f);
+    let pairs: Vec<[f64; 2]> = summary.per_frame.iter().filter_map(|r| r.noise_e).collect();
+    summary.noise_e = mean_pairs(&pairs);
+    Ok(Truth { summary, intensities, previews, mask })
+}
+
+/// A cached reference frame, if all three files are there and the images have `n` pixels.
+fn read_cached(mean: &Path, diff: &Path, stats: &Path, n: usize) -> Option<(Vec<Vec3>, Vec<Vec3>, CachedFrame)> {
+    let read =
+        |p: &Path| -> Option<EnvMap> { decode_env(p, &std::fs::read(p).ok()?, DEFAULT_MAX_TEXELS).ok().filter(|m| m.texels.len() == n) };
+    let s: CachedFrame = serde_json::from_slice(&std::fs::read(stats).ok()?).ok()?;
+    Some((read(mean)?.texels, read(diff)?.texels, s))
+}
+
+/// The text whose hash names a reference: everything that changes its pixels.
+fn cache_key(scene: &Scene, p: &ReferenceParams) -> Result<String> {
+    #[derive(Serialize)]
+    struct Key<'a> {
+        version: u32,
+        camera: &'a crate::scene::CameraConfig,
+        geometry: &'a [GeometryConfig],
+        environment: &'a EnvironmentConfig,
+        input: &'a crate::scene::InputConfig,
+        params: &'a ReferenceParams,
+        files: Vec<(String, String)>,
+    }
+    let mut names: Vec<String> = Vec::new();
+    for g in &scene.file.geometry {
+        if let GeometryConfig::Obj { path, .. } = g {
+            names.push(path.clone());
+            // The MTL files it names change its albedo.
+            let text = String::from_utf8_lossy(&scene.assets.read(path)?).into_owned();
+            let base = Path::new(path).parent().unwrap_or(Path::new(""));
+            for line in text.lines().filter_map(|l| l.trim().strip_prefix("mtllib ")) {
+                names.push(base.join(line.trim()).to_string_lossy().into_owned());
+            }
+        }
+    }
+    match &scene.file.environment {
+        EnvironmentConfig::Sequence { pattern, start, end } => names.extend((*start..=*end).map(|n| pattern_path(pattern, n))),
+        EnvironmentConfig::Static { path } | EnvironmentConfig::Rotating { path, .. } => names.push(path.clone()),
+        _ => {}
+    }
+    let files = names
+        .into_iter()
+        .map(|n| Ok((format!("{:016x}", fnv1a(&scene.assets.read(&n).unwrap_or_default())), n)))
+        .collect::<Result<Vec<_>>>()?;
+    let key = Key {
+        version: REFERENCE_CACHE_VERSION,
+        camera: &scene.file.camera,
+        geometry: &scene.file.geometry,
+        environment: &scene.file.environment,
+        input: &scene.file.input,
+        params: p,
+        files,
+    };
+    serde_json::to_string_pretty(&key).map_err(|e| fail(e.to_string()))
+}
+
+/// Mean of per-pair values (linear, display); NaN when there is no pair (one frame).
+fn mean_pairs(pairs: &[[f64; 2]]) -> [f64; 2] {
+    [0, 1].map(|k| if pairs.is_empty() { f64::NAN } else { pairs.iter().map(|e| e[k]).sum::<f64>() / pairs.len() as f64 })
+}
+
+/// FNV-1a, 64 bit: a stable hash for cache names (not for security).
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+}
+
+fn progress_bar(on: bool, len: u32, msg: &'static str) -> Option<indicatif::ProgressBar> {
+    on.then(|| {
+        let b = indicatif::ProgressBar::new(len as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} frames  {elapsed} (eta {eta})")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b.set_message(msg);
+        b
+    })
+}
+
+/// A folder name for a variant: its name with anything but `[A-Za-z0-9._@-]` replaced.
+fn dir_name(name: &str) -> String {
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || "._@-".contains(c) { c } else { '_' }).collect()
+}
+
+/// Play one method and score its frames against the reference.
+fn run_method(
+    scene: &Scene,
+    name: &str,
+    out_dir: &Path,
+    truth: &Truth,
+    opts: &CompareOptions,
+    shown: &[u32],
+    look: Look,
+) -> Result<(VariantSummary, Vec<Vec<Vec3>>)> {
+    let mut s = scene.clone().with_variant(name)?;
+    if !s.file.output.formats.contains(&Format::Exr) {
+        s.file.output.formats.push(Format::Exr);
+    }
+    let schedule = s.schedule.clone();
+    let dir = out_dir.join(dir_name(name));
+    let played = app::play(s, &PlayOptions { out: Some(dir.clone()), progress: opts.progress, ..Default::default() })?;
+    let r = &played.resources;
+    let shared = |n: &str| SHARED_SETUP.contains(&n);
+    let setup_seconds: f64 = r.timings.preprocess.iter().filter(|(n, _)| shared(n)).map(|(_, s)| s).sum();
+    let preprocess_seconds: f64 = r.timings.preprocess.iter().filter(|(n, _)| !shared(n)).map(|(_, s)| s).sum();
+    let frames = truth.intensities.len();
+    let mut frame_seconds = vec![0.0; frames];
+    for (sys, v) in &r.timings.per_frame {
+        if sys != "write_frame" {
+            for (k, s) in v.iter().enumerate().take(frames) {
+                frame_seconds[k] += s;
+            }
+        }
+    }
+    // Per-pixel shading has no lights (even where the schedule still activates some).
+    let lights = if schedule.shading.uses_lights() { r.stats.lights_active.clone() } else { Vec::new() };
+    let rays = r.stats.shadow_rays.clone();
+    let mut reports = serde_json::to_value(&r.reports).unwrap_or_default();
+    if let Some(m) = reports.as_object_mut() {
+        m.remove("plan");
+    }
+    drop(played);
+    let n = truth.mask.len();
+    let mut per_frame: Vec<VariantFrame> = Vec::with_capacity(frames);
+    let mut shots = Vec::new();
+    let mut prev: Option<[Vec<f32>; 2]> = None;
+    for t in 0..frames {
+        let path = frame_path(&dir, t as u32, "exr");
+        let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+        let img = decode_env(&path, &bytes, DEFAULT_MAX_TEXELS)?;
+        if img.texels.len() != n {
+            return Err(fail(format!("{}: {}×{} pixels, the reference has {n}", path.display(), img.width, img.height)));
+        }
+        let x = look.both(&img.texels);
+        let refs = &truth.intensities[t];
+        let err = [0, 1].map(|k| FrameError::of(&x[k], &refs[k]));
+        if let (Some(px), Some(last)) = (&prev, per_frame.last_mut()) {
+            let r0 = &truth.intensities[t - 1];
+            last.e = Some([0, 1].map(|k| inconsistency(&px[k], &x[k], &r0[k], &refs[k])));
+        }
+        per_frame.push(VariantFrame {
+            frame: t as u32,
+            lights_alive: lights.get(t).copied(),
+            shadow_rays: rays.get(t).copied(),
+            seconds: frame_seconds[t],
+            rmse: err.map(|e| e.rmse),
+            rel_mse: err.map(|e| e.rel_mse),
+            e: None,
+            brightness: brightness(&x[0], &refs[0], Some(&truth.mask)),
+        });
+        if shown.contains(&(t as u32)) {
+            shots.push(img.texels);
+        }
+        prev = Some(x);
+    }
+    let f = frames.max(1) as f64;
+    let mean = |g: &dyn Fn(&VariantFrame) -> f64| per_frame.iter().map(g).sum::<f64>() / f;
+    let pairs: Vec<[f64; 2]> = per_frame.iter().filter_map(|r| r.e).collect();
+    let bright: Vec<f64> = per_frame.iter().map(|r| r.brightness).filter(|b| b.is_finite()).collect();
+    let summary = VariantSummary {
+        name: name.to_string(),
+        group: name.split('@').next().unwrap_or(name).to_string(),
+        schedule,
+        dir,
+        lights_alive: (!lights.is_empty()).then(|| lights.iter().map(|&l| l as f64).sum::<f64>() / lights.len() as f64),
+        preprocess_seconds,
+        setup_seconds,
+        per_frame_seconds: frame_seconds.iter().sum::<f64>() / f,
+        total_seconds: preprocess_seconds + frame_seconds.iter().sum::<f64>(),
+        shadow_rays: rays.iter().sum(),
+        rmse: [0, 1].map(|k| mean(&|r| r.rmse[k])),
+        rel_mse: [0, 1].map(|k| mean(&|r| r.rel_mse[k])),
+        e: mean_pairs(&pairs),
+        brightness: if bright.is_empty() {
+            [f64::NAN; 3]
+        } else {
+            [
+                bright.iter().sum::<f64>() / bright.len() as f64,
+                bright.iter().cloned().fold(f64::INFINITY, f64::min),
+                bright.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            ]
+        },
+        reports,
+        per_frame,
+    };
+    Ok((summary, shots))
+}

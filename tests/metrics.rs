@@ -1,0 +1,198 @@
+//! Metrics and ground truth: E(t), RMSE and relMSE on hand-computed arrays; the reference
+//! converges as 1/√M and knows its own noise; MIS and plain sampling agree; per-frame
+//! importance sampling is unbiased against the reference.
+
+use crate::common::{run, scene_in, temp_dir, world_for};
+use dibl_ecs::color::ToneMap;
+use dibl_ecs::envmap::source::load_frame;
+use dibl_ecs::envmap::{Distribution2D, EnvMap};
+use dibl_ecs::resources::{ActiveLights, PrimaryHit, Resources};
+use dibl_ecs::systems::geometry::LoadGeometry;
+use dibl_ecs::systems::metrics::{brightness, inconsistency, inconsistency_series, intensity, rel_mse, rmse, Intensity, REL_MSE_EPSILON};
+use dibl_ecs::systems::sampling::{draw_frame, XiPattern};
+use dibl_ecs::systems::shading::{self, render_reference, ReferenceImage, ReferenceParams};
+use glam::Vec3;
+
+#[test]
+fn inconsistency_matches_hand_computed_values() {
+    // Pixel 0: w = |1 − 1| + 1 = 1, ΔX = −1, ΔX̂ = 0 → 1. Pixel 1: w = |2 − 1| + 1 = 2,
+    // ΔX = 0, ΔX̂ = −2 → 4. E = (1 + 4) / 2.
+    assert_eq!(inconsistency(&[1.0, 2.0], &[2.0, 2.0], &[1.0, 1.0], &[1.0, 3.0]), 2.5);
+    // w = 1.25, ΔX = 0.25, ΔX̂ = −0.25 → 1.25 · 0.5.
+    assert_eq!(inconsistency(&[0.5], &[0.25], &[0.25], &[0.5]), 0.625);
+    // F frames give F − 1 values, pair t being (t, t+1).
+    let x = vec![vec![0.0f32], vec![1.0], vec![1.0]];
+    let r = vec![vec![0.0f32], vec![0.0], vec![0.0]];
+    assert_eq!(inconsistency_series(&x, &r), vec![1.0, 0.0]);
+    assert_eq!(rmse(&[1.0, 3.0], &[1.0, 1.0]), 2f64.sqrt());
+    let expect = (4.0 / (1.0 + REL_MSE_EPSILON)) / 2.0;
+    assert!((rel_mse(&[1.0, 3.0], &[1.0, 1.0], REL_MSE_EPSILON) - expect).abs() < 1e-15);
+    // Brightness over the masked pixels only.
+    assert_eq!(brightness(&[2.0, 9.0], &[1.0, 1.0], Some(&[true, false])), 2.0);
+    assert_eq!(brightness(&[2.0, 4.0], &[1.0, 2.0], None), 2.0);
+}
+
+#[test]
+fn a_render_equal_to_the_reference_scores_zero_and_a_constant_bias_has_no_flicker() {
+    let r: Vec<Vec<f32>> = (0..4).map(|t| (0..10).map(|i| ((i * 7 + t * 3) % 5) as f32 * 0.2).collect()).collect();
+    assert!(inconsistency_series(&r, &r).iter().all(|&e| e == 0.0));
+    assert!(r.iter().all(|f| rmse(f, f) == 0.0 && rel_mse(f, f, REL_MSE_EPSILON) == 0.0));
+    // E(t) sees only changes over time: an image off by a constant is biased (RMSE > 0)
+    // but steady (E = 0). This is why the report also shows RMSE and brightness.
+    let biased: Vec<Vec<f32>> = r.iter().map(|f| f.iter().map(|x| x + 0.1).collect()).collect();
+    assert!(inconsistency_series(&biased, &r).iter().all(|&e| e.abs() < 1e-7));
+    assert!(rmse(&biased[0], &r[0]) > 0.09);
+}
+
+#[test]
+fn intensities_are_exposed_luminance_and_display_luminance() {
+    let img = [Vec3::new(1.0, 1.0, 1.0), Vec3::new(1e6, 0.0, 0.0)];
+    let lin = intensity(&img, Intensity::Linear, -1.0, ToneMap::Aces);
+    assert!((lin[0] - 0.5).abs() < 1e-6 && (lin[1] - 0.5 * 0.2126e6).abs() < 1.0);
+    let disp = intensity(&img, Intensity::Display, -1.0, ToneMap::Aces);
+    assert!(disp.iter().all(|&d| (0.0..=1.0).contains(&d)));
+    assert!((disp[1] - 0.2126).abs() < 1e-4, "a saturated red pixel has the display luminance of red");
+}
+
+/// A `width`² sphere on a plane under a sun-and-sky: the G-buffer, BVH and frame 0.
+fn setup(width: u32, name: &str) -> (Resources, EnvMap, Distribution2D) {
+    let text = format!(
+        r#"Scene(name: "conv",
+        camera: (eye: (0.0, 2.0, 6.0), target: (0.0, 0.6, 0.0), fov_y: 36.0, width: {width}, height: {width}),
+        geometry: [
+            Plane(center: (0.0, 0.0, 0.0), normal: (0.0, 1.0, 0.0), size: 20.0, albedo: (0.5, 0.5, 0.5)),
+            Sphere(center: (0.0, 1.0, 0.0), radius: 1.0, albedo: (0.7, 0.6, 0.5), segments: 24),
+        ],
+        environment: SunSky(width: 64, height: 32, frames: 2, sun_path: [(60.0, 35.0)], sun_to_sky: 1000.0),
+        schedule: (sampler: Importance(samples: 1), clusterer: PerFrame))"#
+    );
+    let dir = temp_dir(&format!("metrics-{name}"));
+    let scene = scene_in(&text, &dir);
+    let env = load_frame(&scene.file.environment, &scene.file.input, &scene.assets, 0).unwrap().0;
+    let (mut world, mut res) = world_for(scene, &dir.join("out"));
+    run(&mut world, &mut res, &mut [&mut LoadGeometry, &mut shading::BuildBvh, &mut shading::TracePrimary]);
+    let dist = Distribution2D::new(&env);
+    (res, env, dist)
+}
+
+fn reference(res: &Resources, env: &EnvMap, dist: &Distribution2D, spp: u32, mis: bool, seed: u64) -> ReferenceImage {
+    let p = ReferenceParams { spp, mis, same_every_frame: true, shadows: true, seed };
+    render_reference(res.gbuffer.as_ref().unwrap(), env, dist, res.accel.as_ref(), res.camera.width as usize, &p, 0)
+}
+
+fn lum(img: &[Vec3]) -> Vec<f32> {
+    intensity(img, Intensity::Linear, 0.0, ToneMap::Clamp)
+}
+
+#[test]
+fn reference_error_shrinks_as_one_over_sqrt_m_and_its_noise_estimate_is_right() {
+    let (res, env, dist) = setup(16, "sqrt-m");
+    let (m, big) = (32u32, 8192u32);
+    let truth = lum(&reference(&res, &env, &dist, big, false, 999).mean);
+    let (mut mse, mut half, mut se2) = ([0.0f64; 2], 0.0f64, 0.0f64);
+    let seeds = 16;
+    for seed in 0..seeds {
+        for (k, spp) in [m, 4 * m].into_iter().enumerate() {
+            let img = reference(&res, &env, &dist, spp, false, seed);
+            mse[k] += rmse(&lum(&img.mean), &truth).powi(2) / seeds as f64;
+            if k == 0 {
+                half += rmse(&lum(&img.half_diff), &vec![0.0; truth.len()]).powi(2) / seeds as f64;
+                se2 += img.stderr.iter().map(|&s| (s as f64).powi(2)).sum::<f64>() / truth.len() as f64 / seeds as f64;
+            }
+        }
+    }
+    // Against a reference of R samples, E[MSE(M)] ∝ 1/M + 1/R.
+    let expect = ((1.0 / m as f64 + 1.0 / big as f64) / (0.25 / m as f64 + 1.0 / big as f64)).sqrt();
+    let ratio = (mse[0] / mse[1]).sqrt();
+    assert!((ratio / expect - 1.0).abs() < 0.1, "RMSE(M)/RMSE(4M) = {ratio}, expected {expect}");
+    // The reference's own estimates of its error: half-sample difference and standard error.
+    let own = mse[0] / (1.0 + m as f64 / big as f64);
+    for (what, est) in [("half-sample difference", half), ("standard error", se2)] {
+        let r = (est / own).sqrt();
+        assert!((r - 1.0).abs() < 0.12, "{what}: estimated RMSE / actual = {r}");
+    }
+}
+
+#[test]
+fn mis_and_light_sampling_agree_and_threads_do_not_matter() {
+    let (res, env, dist) = setup(12, "mis");
+    let plain = reference(&res, &env, &dist, 4096, false, 1);
+    let mis = reference(&res, &env, &dist, 4096, true, 2);
+    let (a, b) = (lum(&plain.mean), lum(&mis.mean));
+    let mut worst = 0.0f64;
+    for i in 0..a.len() {
+        let s = ((plain.stderr[i] as f64).powi(2) + (mis.stderr[i] as f64).powi(2)).sqrt();
+        if s > 0.0 {
+            worst = worst.max((a[i] - b[i]).abs() as f64 / s);
+        } else {
+            assert_eq!(a[i], b[i], "pixel {i} without noise differs");
+        }
+    }
+    // 144 pixels: |z| < 4 has a false alarm rate of ~1 %.
+    assert!(worst < 4.0, "largest |z| between MIS and light sampling: {worst}");
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| reference(&res, &env, &dist, 64, true, 3));
+    assert_eq!(one, reference(&res, &env, &dist, 64, true, 3), "the image depends on the thread count");
+}
+
+#[test]
+fn per_frame_importance_sampling_is_unbiased() {
+    // Mean of many seeds of shade_tiles with N importance-sampled lights against a 16k-spp
+    // reference: a z-test per pixel (Bonferroni over 64 pixels) and on the image mean.
+    let (mut res, env, dist) = setup(8, "unbiased");
+    let (n, seeds) = (16u32, 1024u64);
+    let truth = reference(&res, &env, &dist, 16384, false, 7);
+    let ref_lum = lum(&truth.mean);
+    let gb = res.gbuffer.take().unwrap();
+    let hits: Vec<usize> = (0..gb.pixels.len()).filter(|&i| matches!(gb.pixels[i], PrimaryHit::Hit { .. })).collect();
+    assert!(hits.len() > 40);
+    let (mut sum, mut sq) = (vec![0.0f64; ref_lum.len()], vec![0.0f64; ref_lum.len()]);
+    let mut img_means = Vec::new();
+    let mut out = vec![Vec3::ZERO; ref_lum.len()];
+    for seed in 0..seeds {
+        let samples = draw_frame(&env, &dist, 0, n, XiPattern::Independent, seed, false);
+        let lights = ActiveLights {
+            ids: samples.iter().map(|s| s.id).collect(),
+            dirs: samples.iter().map(|s| s.dir.into()).collect(),
+            radiance: samples.iter().map(|s| s.weight).collect(),
+        };
+        shading::shade_frame(&gb, &env, &lights, res.accel.as_ref(), 8, 8, 4, &mut out);
+        let l = lum(&out);
+        for &i in &hits {
+            sum[i] += l[i] as f64;
+            sq[i] += (l[i] as f64).powi(2);
+        }
+        img_means.push(hits.iter().map(|&i| l[i] as f64).sum::<f64>() / hits.len() as f64);
+    }
+    let s = seeds as f64;
+    let mut worst = 0.0f64;
+    for &i in &hits {
+        let mean = sum[i] / s;
+        let var = (sq[i] / s - mean * mean).max(0.0) * s / (s - 1.0);
+        let se = (var / s + (truth.stderr[i] as f64).powi(2)).sqrt();
+        worst = worst.max((mean - ref_lum[i] as f64).abs() / se);
+    }
+    assert!(worst < 4.0, "largest per-pixel |z| = {worst}");
+    let ref_mean = hits.iter().map(|&i| ref_lum[i] as f64).sum::<f64>() / hits.len() as f64;
+    let z_mean = |scale: f64| {
+        let m: Vec<f64> = img_means.iter().map(|x| x * scale).collect();
+        let mu = m.iter().sum::<f64>() / s;
+        let var = m.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (s - 1.0);
+        let ref_se = (hits.iter().map(|&i| (truth.stderr[i] as f64).powi(2)).sum::<f64>()).sqrt() / hits.len() as f64;
+        (mu - ref_mean) / (var / s + ref_se * ref_se).sqrt()
+    };
+    assert!(z_mean(1.0).abs() < 3.0, "image mean z = {}", z_mean(1.0));
+    // The test has power: a 3 % bias would be caught.
+    assert!(z_mean(1.03).abs() > 4.0, "a 3 % bias goes unnoticed (z = {})", z_mean(1.03));
+}
+
+#[test]
+fn common_random_numbers_repeat_the_noise_and_fresh_ones_do_not() {
+    let (res, env, dist) = setup(8, "crn");
+    let gb = res.gbuffer.as_ref().unwrap();
+    let render = |same: bool, t: u32| {
+        let p = ReferenceParams { spp: 16, mis: false, same_every_frame: same, shadows: true, seed: 1 };
+        render_reference(gb, &env, &dist, res.accel.as_ref(), 8, &p, t).mean
+    };
+    assert_eq!(render(true, 0), render(true, 5), "same_every_frame: the same map gives the same image in any frame");
+    assert_ne!(render(false, 0), render(false, 5));
+}
