@@ -40,7 +40,8 @@ struct Rays {
 /// `lights` directions (grouped light by light per 16×16 tile, the order `shade_tiles` uses).
 fn make_rays(accel: &Accel, cam: &Camera, lights: &[Vec3A]) -> Rays {
     let (w, h) = (cam.width as usize, cam.height as usize);
-    let primary: Vec<(Vec3A, Vec3A)> = (0..w * h).map(|k| (Vec3A::from(cam.eye), Vec3A::from(cam.ray_dir((k % w) as f32 + 0.5, (k / w) as f32 + 0.5)))).collect();
+    let primary: Vec<(Vec3A, Vec3A)> =
+        (0..w * h).map(|k| (Vec3A::from(cam.eye), Vec3A::from(cam.ray_dir((k % w) as f32 + 0.5, (k / w) as f32 + 0.5)))).collect();
     let hits: Vec<Option<(Vec3A, Vec3A)>> = primary
         .par_iter()
         .map(|&(o, d)| {
@@ -112,7 +113,8 @@ fn main() {
         }
         (m, s.file.camera.clone())
     };
-    let grid_cam = CameraConfig { eye: [0.0, 25.0, 60.0], target: [0.0, 0.0, 0.0], up: [0.0, 1.0, 0.0], fov_y: 50.0, width: 512, height: 512 };
+    let grid_cam =
+        CameraConfig { eye: [0.0, 25.0, 60.0], target: [0.0, 0.0, 0.0], up: [0.0, 1.0, 0.0], fov_y: 50.0, width: 512, height: 512 };
     let cases = [("church", church.0, CameraConfig { width: 512, height: 512, ..church.1 }), ("grid-1M", grid(708), grid_cam)];
     // 16 light directions over the upper hemisphere, like a set of active lights.
     let lights: Vec<Vec3A> = (0..16)
@@ -147,8 +149,20 @@ fn main() {
         let (s2, _) = mrays(2, &rays.shadow, |o, d| accel.occluded(o, d));
         let fmt = |e: Option<f64>| e.map_or("n/a".to_string(), |e| format!("{e:.2}"));
         let ratio = |ours: f64, e: Option<f64>| e.map_or("n/a".to_string(), |e| format!("{:.2}×", ours / e));
-        println!("| {name} | {} | {build_ms:.1} | primary (closest hit) | {} | {p1:.2} | {p2:.2} | {} | {} |", mesh.len(), rays.primary.len(), fmt(embree_rates.0), ratio(p1, embree_rates.0));
-        println!("| {name} | {} | | shadow (any hit, {occ} occluded) | {} | {s1:.2} | {s2:.2} | {} | {} |", mesh.len(), rays.shadow.len(), fmt(embree_rates.1), ratio(s1, embree_rates.1));
+        println!(
+            "| {name} | {} | {build_ms:.1} | primary (closest hit) | {} | {p1:.2} | {p2:.2} | {} | {} |",
+            mesh.len(),
+            rays.primary.len(),
+            fmt(embree_rates.0),
+            ratio(p1, embree_rates.0)
+        );
+        println!(
+            "| {name} | {} | | shadow (any hit, {occ} occluded) | {} | {s1:.2} | {s2:.2} | {} | {} |",
+            mesh.len(),
+            rays.shadow.len(),
+            fmt(embree_rates.1),
+            ratio(s1, embree_rates.1)
+        );
     }
     if !embree {
         println!("\nEmbree columns: install the measuring stick with `pip install embreex numpy`.");

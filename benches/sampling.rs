@@ -14,7 +14,15 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
-    let p = SkyParams { turbidity: 3.0, sun_elevation: 30.0, sun_azimuth: 140.0, sun_diameter: 0.53, sun_to_sky: 4e5, scale: 1.0, ground_albedo: 0.2 };
+    let p = SkyParams {
+        turbidity: 3.0,
+        sun_elevation: 30.0,
+        sun_azimuth: 140.0,
+        sun_diameter: 0.53,
+        sun_to_sky: 4e5,
+        scale: 1.0,
+        ground_albedo: 0.2,
+    };
     println!("| map | sky render ms | distribution build ms | ξ pattern | M samples/s |");
     println!("|---|---:|---:|---|---:|");
     for (w, h) in [(512, 256), (2048, 1024)] {

@@ -56,7 +56,13 @@ pub fn default_out_dir(scene: &Scene) -> PathBuf {
 /// The schedule `play` would run, as text, without running it.
 pub fn plan(scene: &Scene, opts: &PlayOptions) -> String {
     let s = build_schedule(scene, &opts.run_options());
-    format!("scene {} (variant `{}`), {} frames\n{}", scene.path.display(), scene.variant, scene.file.environment.frame_count(), s.describe())
+    format!(
+        "scene {} (variant `{}`), {} frames\n{}",
+        scene.path.display(),
+        scene.variant,
+        scene.file.environment.frame_count(),
+        s.describe()
+    )
 }
 
 /// Render a scene: run its schedule and write its outputs.
@@ -65,7 +71,11 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
     let frame_count = scene.file.environment.frame_count();
     let frames = opts.frames.clone().unwrap_or(0..frame_count);
     if frames.start >= frames.end || frames.end > frame_count {
-        return Err(Error::value(&scene.path, "--frames", format!("range {}..{} is empty or outside the VEM's 0..{frame_count}", frames.start, frames.end)));
+        return Err(Error::value(
+            &scene.path,
+            "--frames",
+            format!("range {}..{} is empty or outside the VEM's 0..{frame_count}", frames.start, frames.end),
+        ));
     }
     if opts.lights.is_some() && !scene.schedule.shading.uses_lights() {
         return Err(Error::value(&scene.path, "--lights", "the selected schedule's shading does not use lights (it is a Reference)"));
@@ -142,14 +152,26 @@ pub fn summary(p: &Played) -> String {
         s.push_str(&format!("{:<24}{:>12.3}\n", name, secs));
     }
     for (name, v) in &r.timings.per_frame {
-        s.push_str(&format!("{:<24}{:>12.3}   ({:.1} ms/frame)\n", name, v.iter().sum::<f64>(), 1e3 * v.iter().sum::<f64>() / v.len().max(1) as f64));
+        s.push_str(&format!(
+            "{:<24}{:>12.3}   ({:.1} ms/frame)\n",
+            name,
+            v.iter().sum::<f64>(),
+            1e3 * v.iter().sum::<f64>() / v.len().max(1) as f64
+        ));
     }
     for (name, secs) in &r.timings.finish {
         s.push_str(&format!("{:<24}{:>12.3}\n", name, secs));
     }
-    s.push_str(&format!("frames {frames}, samples {}, lights {}, lights alive per frame {mean_lights:.1}\n", r.stats.samples, r.stats.lights));
+    s.push_str(&format!(
+        "frames {frames}, samples {}, lights {}, lights alive per frame {mean_lights:.1}\n",
+        r.stats.samples, r.stats.lights
+    ));
     if rays > 0 && shade > 0.0 {
-        s.push_str(&format!("shadow rays {rays} ({:.0} per frame), {:.2} M rays/s in shading\n", rays as f64 / n, rays as f64 / shade / 1e6));
+        s.push_str(&format!(
+            "shadow rays {rays} ({:.0} per frame), {:.2} M rays/s in shading\n",
+            rays as f64 / n,
+            rays as f64 / shade / 1e6
+        ));
     }
     s.push_str(&format!("output: {}\n", p.out_dir.display()));
     s

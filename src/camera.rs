@@ -55,7 +55,8 @@ mod tests {
 
     #[test]
     fn right_of_image_is_plus_x_looking_down_minus_z() {
-        let cam = Camera::new(&CameraConfig { eye: [0.0; 3], target: [0.0, 0.0, -1.0], up: [0.0, 1.0, 0.0], fov_y: 90.0, width: 4, height: 2 });
+        let cam =
+            Camera::new(&CameraConfig { eye: [0.0; 3], target: [0.0, 0.0, -1.0], up: [0.0, 1.0, 0.0], fov_y: 90.0, width: 4, height: 2 });
         assert!(cam.ray_dir(3.5, 1.0).x > 0.0);
         assert!(cam.ray_dir(2.0, 0.5).y > 0.0, "row 0 is the top");
         assert!((cam.ray_dir(2.0, 1.0) - Vec3::NEG_Z).length() < 1e-6);

@@ -92,7 +92,14 @@ pub fn build_schedule(scene: &Scene, opts: &RunOptions) -> Schedule {
     }
     s.add_boxed(Stage::PerFrame, shading::build(&scene.schedule.shading));
     let formats = &scene.file.output.formats;
-    s.add(Stage::PerFrame, output::WriteFrame { exr: formats.contains(&Format::Exr), png: formats.contains(&Format::Png), keep_preview: formats.contains(&Format::Gif) });
+    s.add(
+        Stage::PerFrame,
+        output::WriteFrame {
+            exr: formats.contains(&Format::Exr),
+            png: formats.contains(&Format::Png),
+            keep_preview: formats.contains(&Format::Gif),
+        },
+    );
     if formats.contains(&Format::Gif) {
         s.add(Stage::Finish, output::WriteGif);
     }

@@ -68,7 +68,8 @@ fn broken_files_name_their_path() {
     }
     // An OBJ face pointing past the vertices.
     std::fs::write(dir.join("bad.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n").unwrap();
-    let text = scene("Constant(radiance: (1.0, 1.0, 1.0))").replace("Box(min: (-0.5, 0.0, -0.5), max: (0.5, 1.0, 0.5), albedo: (0.5, 0.5, 0.5))", r#"Obj(path: "bad.obj")"#);
+    let text = scene("Constant(radiance: (1.0, 1.0, 1.0))")
+        .replace("Box(min: (-0.5, 0.0, -0.5), max: (0.5, 1.0, 0.5), albedo: (0.5, 0.5, 0.5))", r#"Obj(path: "bad.obj")"#);
     let e = play_err(&text, &dir);
     assert!(e.contains("bad.obj"), "{e}");
 }
@@ -158,7 +159,8 @@ fn an_interrupted_run_leaves_only_whole_files_and_a_rerun_completes_it() {
     }
     let r = dibl(&["play", s.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(r.status.success());
-    let names: Vec<String> = std::fs::read_dir(out.join("frames")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let names: Vec<String> =
+        std::fs::read_dir(out.join("frames")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert_eq!(names.len(), 120, "{names:?}");
     assert!(names.iter().all(|n| !n.ends_with(".tmp")));
 }
@@ -188,7 +190,8 @@ fn mutation_fuzz_of_parser_and_validation_finds_no_panic() {
         .map(|p| std::fs::read_to_string(p).unwrap())
         .collect();
     seeds.push(scene("Constant(radiance: (1.0, 1.0, 1.0))"));
-    let tokens = ["-", "0", "1e39", "-1e39", "NaN", "inf", "(", ")", "[", "]", ",", ":", "\"", "Some(", "None", "999999999999", "0.0", "#", "//"];
+    let tokens =
+        ["-", "0", "1e39", "-1e39", "NaN", "inf", "(", ")", "[", "]", ",", ":", "\"", "Some(", "None", "999999999999", "0.0", "#", "//"];
     let mut rng = XorShift(0x9e37_79b9_7f4a_7c15);
     let mut parsed = 0;
     for seed in &seeds {

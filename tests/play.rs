@@ -49,7 +49,8 @@ fn play_writes_valid_outputs_identically_for_1_and_2_threads() {
         assert!(a.1 == b.1, "{} differs between 1 and 2 threads", a.0);
     }
     // Each file decodes, at the right size, with finite values.
-    let exr = dibl_ecs::envmap::io::decode_env(&o1.join("frames/0002.exr"), &std::fs::read(o1.join("frames/0002.exr")).unwrap(), 1 << 20).unwrap();
+    let exr = dibl_ecs::envmap::io::decode_env(&o1.join("frames/0002.exr"), &std::fs::read(o1.join("frames/0002.exr")).unwrap(), 1 << 20)
+        .unwrap();
     assert_eq!((exr.width, exr.height), (40, 30));
     assert!(exr.texels.iter().all(|c| c.is_finite()) && exr.texels.iter().any(|c| c.x > 0.0));
     let png = image::open(o1.join("frames/0003.png")).unwrap();

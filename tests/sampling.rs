@@ -80,7 +80,8 @@ fn chi_square_rejects_a_wrong_pdf() {
         observed[s.texel_index(&map)] += 1.0;
     }
     let total: f64 = dist_other.rows.iter().map(|r| r.func.iter().sum::<f64>()).sum();
-    let expected: Vec<f64> = (0..map.width * map.height).map(|k| n as f64 * dist_other.rows[k / map.width].func[k % map.width] / total).collect();
+    let expected: Vec<f64> =
+        (0..map.width * map.height).map(|k| n as f64 * dist_other.rows[k / map.width].func[k % map.width] / total).collect();
     let (stat, dof) = chi2(&observed, &expected);
     assert!(chi2_p_value(stat, dof) < 1e-6);
 }

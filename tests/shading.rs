@@ -13,7 +13,11 @@ use hecs::World;
 fn prepare(text: &str, name: &str) -> (World, Resources) {
     let dir = temp_dir(name);
     let (mut world, mut res) = world_for(scene_in(text, &dir), &dir.join("out"));
-    run(&mut world, &mut res, &mut [&mut LoadEnvironment { all_frames: true }, &mut LoadGeometry, &mut shading::BuildBvh, &mut shading::TracePrimary]);
+    run(
+        &mut world,
+        &mut res,
+        &mut [&mut LoadEnvironment { all_frames: true }, &mut LoadGeometry, &mut shading::BuildBvh, &mut shading::TracePrimary],
+    );
     (world, res)
 }
 
@@ -37,7 +41,8 @@ fn white_furnace_sphere_reflects_its_albedo() {
     run(&mut world, &mut res, &mut [sampler.as_mut(), clusterer.as_mut(), &mut ActivateLights]);
     shade(&mut world, &mut res, true);
     let gb = res.gbuffer.as_ref().unwrap();
-    let lit: Vec<f64> = gb.pixels.iter().zip(&res.framebuffer).filter(|(p, _)| matches!(p, PrimaryHit::Hit { .. })).map(|(_, c)| c.y as f64).collect();
+    let lit: Vec<f64> =
+        gb.pixels.iter().zip(&res.framebuffer).filter(|(p, _)| matches!(p, PrimaryHit::Hit { .. })).map(|(_, c)| c.y as f64).collect();
     assert!(lit.len() > 500);
     let mean = lit.iter().sum::<f64>() / lit.len() as f64;
     assert!((mean - 0.5).abs() < 0.005, "mean lit radiance {mean}");

@@ -13,7 +13,10 @@ use std::path::Path;
 /// `∫ L dω` (luminance) of a map, in f64.
 fn integral(map: &EnvMap) -> f64 {
     (0..map.height)
-        .map(|j| texel_solid_angle(j, map.width, map.height) * (0..map.width).map(|i| dibl_ecs::color::luminance(map.texel(i, j)) as f64).sum::<f64>())
+        .map(|j| {
+            texel_solid_angle(j, map.width, map.height)
+                * (0..map.width).map(|i| dibl_ecs::color::luminance(map.texel(i, j)) as f64).sum::<f64>()
+        })
         .sum()
 }
 
@@ -36,7 +39,15 @@ fn check_sampling(map: &EnvMap, n: u32, tol: f64) {
 #[test]
 fn sun_1e6_and_1e9_times_the_sky() {
     for ratio in [1e6f32, 1e9] {
-        let p = SkyParams { turbidity: 3.0, sun_elevation: 35.0, sun_azimuth: 120.0, sun_diameter: 0.53, sun_to_sky: ratio, scale: 1.0, ground_albedo: 0.2 };
+        let p = SkyParams {
+            turbidity: 3.0,
+            sun_elevation: 35.0,
+            sun_azimuth: 120.0,
+            sun_diameter: 0.53,
+            sun_to_sky: ratio,
+            scale: 1.0,
+            ground_albedo: 0.2,
+        };
         for (w, h) in [(64, 32), (512, 256)] {
             let map = EnvMap { width: w, height: h, texels: render_sky(&p, w, h) };
             assert!(map.first_invalid().is_none());
@@ -118,7 +129,13 @@ fn half_float_maximum_values_load_and_sample() {
     let dir = temp_dir("half");
     let path = dir.join("half.exr");
     let max = exr::prelude::f16::MAX;
-    let channels = SpecificChannels::rgb(|exr::math::Vec2(x, _y): exr::math::Vec2<usize>| if x == 3 { (max, max, max) } else { (exr::prelude::f16::ONE, exr::prelude::f16::ONE, exr::prelude::f16::ONE) });
+    let channels = SpecificChannels::rgb(|exr::math::Vec2(x, _y): exr::math::Vec2<usize>| {
+        if x == 3 {
+            (max, max, max)
+        } else {
+            (exr::prelude::f16::ONE, exr::prelude::f16::ONE, exr::prelude::f16::ONE)
+        }
+    });
     Image::from_channels((8, 4), channels).write().to_file(&path).unwrap();
     let map = decode_env(&path, &std::fs::read(&path).unwrap(), 1 << 20).unwrap();
     assert_eq!(map.texel(3, 1), Vec3::splat(65504.0));
@@ -195,7 +212,11 @@ fn grazing_light_gives_finite_small_values() {
     let dir = temp_dir("grazing");
     let text = LIT.replace("ENV", "Constant(radiance: (0.0, 0.0, 0.0))");
     let (mut world, mut res) = world_for(scene_in(&text, &dir), &dir);
-    run(&mut world, &mut res, &mut [&mut LoadEnvironment { all_frames: true }, &mut LoadGeometry, &mut shading::BuildBvh, &mut shading::TracePrimary]);
+    run(
+        &mut world,
+        &mut res,
+        &mut [&mut LoadEnvironment { all_frames: true }, &mut LoadGeometry, &mut shading::BuildBvh, &mut shading::TracePrimary],
+    );
     for (cos, lit) in [(1e-7f32, true), (-1e-7, false)] {
         res.active.clear();
         res.active.ids.push(0);
@@ -215,7 +236,8 @@ fn degenerate_triangles_and_missing_normals() {
     let dir = temp_dir("degenerate");
     // Two good triangles, a zero-area one, a repeated-vertex one; no normals although smooth is asked for.
     std::fs::write(dir.join("m.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\nv 1 1 0\nf 1 2 3\nf 2 4 5\nf 1 2 4\nf 3 3 3\n").unwrap();
-    let text = LIT.replace("Box(min: (-0.5, 0.0, -0.5), max: (0.5, 1.0, 0.5), albedo: (0.8, 0.8, 0.8))", r#"Obj(path: "m.obj", smooth: true)"#)
+    let text = LIT
+        .replace("Box(min: (-0.5, 0.0, -0.5), max: (0.5, 1.0, 0.5), albedo: (0.8, 0.8, 0.8))", r#"Obj(path: "m.obj", smooth: true)"#)
         .replace("ENV", "Constant(radiance: (1.0, 1.0, 1.0))");
     let p = play(scene_in(&text, &dir), &PlayOptions { out: Some(dir.join("o")), ..Default::default() }).unwrap();
     assert_eq!(p.resources.reports["load_geometry"]["degenerate_dropped"], 2);
@@ -242,7 +264,8 @@ fn camera_inside_a_closed_box_sees_only_the_dark_inside() {
 fn exposure_extremes_and_huge_values_stay_in_range() {
     let dir = temp_dir("exposure");
     for exposure in ["64.0", "-64.0"] {
-        let text = LIT.replace("ENV", "Constant(radiance: (1e30, 1e30, 1e30))").replace("output: (", &format!("output: (exposure: {exposure}, "));
+        let text =
+            LIT.replace("ENV", "Constant(radiance: (1e30, 1e30, 1e30))").replace("output: (", &format!("output: (exposure: {exposure}, "));
         let out = dir.join(exposure);
         play(scene_in(&text, &dir), &PlayOptions { out: Some(out.clone()), ..Default::default() }).unwrap();
         let png = image::open(out.join("frames/0000.png")).unwrap().into_rgb8();
@@ -252,8 +275,12 @@ fn exposure_extremes_and_huge_values_stay_in_range() {
         }
         assert!(frames_of(&out, 1)[0].texels.iter().all(|c| c.is_finite()));
     }
-    let e = dibl_ecs::scene::Scene::parse(&LIT.replace("ENV", "Constant(radiance: (1.0, 1.0, 1.0))").replace("output: (", "output: (exposure: 65.0, "), Path::new("x.ron"), dibl_ecs::scene::Assets::Dir(".".into()))
-        .unwrap_err()
-        .to_string();
+    let e = dibl_ecs::scene::Scene::parse(
+        &LIT.replace("ENV", "Constant(radiance: (1.0, 1.0, 1.0))").replace("output: (", "output: (exposure: 65.0, "),
+        Path::new("x.ron"),
+        dibl_ecs::scene::Assets::Dir(".".into()),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("output.exposure"), "{e}");
 }

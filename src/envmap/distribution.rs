@@ -205,7 +205,13 @@ mod tests {
         let n = 1000;
         let weights: Vec<f64> = (0..n).map(|i| if i == 0 { 1e9 } else { 1.0 }).collect();
         let mut acc32 = 0f32;
-        let cdf32: Vec<f32> = weights.iter().map(|&w| { acc32 += w as f32; acc32 }).collect();
+        let cdf32: Vec<f32> = weights
+            .iter()
+            .map(|&w| {
+                acc32 += w as f32;
+                acc32
+            })
+            .collect();
         let dim_steps_f32 = cdf32.windows(2).filter(|p| p[1] > p[0]).count();
         assert_eq!(dim_steps_f32, 0, "f32 CDF keeps no step for the dim texels");
         let d = Distribution1D::new(weights.iter().copied());

@@ -73,7 +73,10 @@ fn decode_hdr(path: &Path, bytes: &[u8], max_texels: u64) -> Result<EnvMap> {
 fn check_size(path: &Path, w: usize, h: usize, max_texels: u64) -> Result<()> {
     let n = (w as u64).saturating_mul(h as u64);
     if n > max_texels {
-        return Err(Error::image(path, format!("{w}×{h} = {n} texels exceeds the limit of {max_texels} (set `max_texels` in the environment to raise it)")));
+        return Err(Error::image(
+            path,
+            format!("{w}×{h} = {n} texels exceeds the limit of {max_texels} (set `max_texels` in the environment to raise it)"),
+        ));
     }
     Ok(())
 }

@@ -80,7 +80,11 @@ fn elevation_rad(p: &SkyParams) -> f64 {
 
 fn azimuth_rad(p: &SkyParams) -> f64 {
     let a = p.sun_azimuth as f64;
-    if a.is_finite() { a.to_radians() } else { 0.0 }
+    if a.is_finite() {
+        a.to_radians()
+    } else {
+        0.0
+    }
 }
 
 /// Unit direction for elevation `el` and lat-long azimuth `az` (radians).
@@ -141,16 +145,8 @@ fn zenith_values(t: f64, ts: f64) -> [f64; 3] {
         let row = |r: [f64; 4]| ((r[0] * ts + r[1]) * ts + r[2]) * ts + r[3];
         (row(m[0]) * t + row(m[1])) * t + row(m[2])
     };
-    let xz = cubic([
-        [0.00166, -0.00375, 0.00209, 0.0],
-        [-0.02903, 0.06377, -0.03202, 0.00394],
-        [0.11693, -0.21196, 0.06052, 0.25886],
-    ]);
-    let yc = cubic([
-        [0.00275, -0.00610, 0.00317, 0.0],
-        [-0.04214, 0.08970, -0.04153, 0.00516],
-        [0.15346, -0.26756, 0.06670, 0.26688],
-    ]);
+    let xz = cubic([[0.00166, -0.00375, 0.00209, 0.0], [-0.02903, 0.06377, -0.03202, 0.00394], [0.11693, -0.21196, 0.06052, 0.25886]]);
+    let yc = cubic([[0.00275, -0.00610, 0.00317, 0.0], [-0.04214, 0.08970, -0.04153, 0.00516], [0.15346, -0.26756, 0.06670, 0.26688]]);
     [yz, xz, yc]
 }
 
@@ -275,7 +271,15 @@ mod tests {
     use super::*;
 
     fn params(el: f32, az: f32) -> SkyParams {
-        SkyParams { turbidity: 3.0, sun_elevation: el, sun_azimuth: az, sun_diameter: 0.53, sun_to_sky: 1e5, scale: 1.0, ground_albedo: 0.2 }
+        SkyParams {
+            turbidity: 3.0,
+            sun_elevation: el,
+            sun_azimuth: az,
+            sun_diameter: 0.53,
+            sun_to_sky: 1e5,
+            scale: 1.0,
+            ground_albedo: 0.2,
+        }
     }
 
     /// Texel solid angle as the mapping defines it, independent of the product-of-sines form.

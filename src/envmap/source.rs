@@ -75,7 +75,10 @@ pub fn load_frames(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets
             EnvironmentConfig::Sequence { pattern, start, .. } => assets.display_path(&pattern_path(pattern, start + t as u32)),
             _ => assets.display_path("environment"),
         };
-        return Err(Error::image(name, format!("frame {t} is {}×{} but frame {first} is {}×{}", f.width, f.height, frames[0].width, frames[0].height)));
+        return Err(Error::image(
+            name,
+            format!("frame {t} is {}×{} but frame {first} is {}×{}", f.width, f.height, frames[0].width, frames[0].height),
+        ));
     }
     Ok(loaded)
 }

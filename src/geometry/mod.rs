@@ -45,18 +45,31 @@ impl Mesh {
     /// Drop triangles of zero area or non-finite corners (they cannot be hit and have no
     /// normal); returns how many were dropped.
     pub fn drop_degenerate(&mut self) -> usize {
-        let keep: Vec<bool> = self.triangles.iter().map(|t| {
-            let n = (t[1] - t[0]).cross(t[2] - t[0]);
-            t.iter().all(|v| v.is_finite()) && n.length_squared() > 0.0 && n.is_finite()
-        }).collect();
+        let keep: Vec<bool> = self
+            .triangles
+            .iter()
+            .map(|t| {
+                let n = (t[1] - t[0]).cross(t[2] - t[0]);
+                t.iter().all(|v| v.is_finite()) && n.length_squared() > 0.0 && n.is_finite()
+            })
+            .collect();
         let before = self.triangles.len();
         let mut k = 0;
-        self.triangles.retain(|_| { k += 1; keep[k - 1] });
+        self.triangles.retain(|_| {
+            k += 1;
+            keep[k - 1]
+        });
         let mut k = 0;
-        self.albedo.retain(|_| { k += 1; keep[k - 1] });
+        self.albedo.retain(|_| {
+            k += 1;
+            keep[k - 1]
+        });
         if let Some(n) = &mut self.normals {
             let mut k = 0;
-            n.retain(|_| { k += 1; keep[k - 1] });
+            n.retain(|_| {
+                k += 1;
+                keep[k - 1]
+            });
         }
         before - self.triangles.len()
     }

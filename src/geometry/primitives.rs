@@ -23,7 +23,8 @@ pub fn plane(center: Vec3, normal: Vec3, size: f32, albedo: Vec3) -> Mesh {
 
 /// An axis-aligned box from `min` to `max`.
 pub fn cuboid(min: Vec3, max: Vec3, albedo: Vec3) -> Mesh {
-    let c = |x: bool, y: bool, z: bool| Vec3::new(if x { max.x } else { min.x }, if y { max.y } else { min.y }, if z { max.z } else { min.z });
+    let c =
+        |x: bool, y: bool, z: bool| Vec3::new(if x { max.x } else { min.x }, if y { max.y } else { min.y }, if z { max.z } else { min.z });
     let mut m = Mesh::default();
     let faces = [
         [c(true, false, false), c(true, true, false), c(true, true, true), c(true, false, true)], // +X

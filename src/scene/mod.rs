@@ -87,9 +87,8 @@ impl Scene {
 
     /// Parse and validate scene text; `path` names it in errors.
     pub fn parse(text: &str, path: &Path, assets: Assets) -> Result<Scene> {
-        let file: SceneFile = ron::Options::default()
-            .from_str(text)
-            .map_err(|e| Error::SceneSyntax { path: path.to_path_buf(), message: e.to_string() })?;
+        let file: SceneFile =
+            ron::Options::default().from_str(text).map_err(|e| Error::SceneSyntax { path: path.to_path_buf(), message: e.to_string() })?;
         validate::validate(&file).map_err(|(field, message)| Error::value(path, field, message))?;
         let schedule = file.schedule.clone();
         Ok(Scene { path: path.to_path_buf(), assets, file, variant: "default".into(), schedule })

@@ -24,8 +24,7 @@ impl System for ActivateLights {
         let t = res.frame;
         let mut cmd = CommandBuffer::new();
         let mut alive: Vec<(u32, Vec3, Vec3)> = Vec::new();
-        for (e, light, life, track, active) in
-            world.query::<(Entity, &Light, &Lifetime, Option<&RadianceTrack>, Option<&Active>)>().iter()
+        for (e, light, life, track, active) in world.query::<(Entity, &Light, &Lifetime, Option<&RadianceTrack>, Option<&Active>)>().iter()
         {
             let on = life.contains(t);
             if on {

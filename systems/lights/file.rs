@@ -122,11 +122,14 @@ impl System for LoadLights {
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let text = std::fs::read_to_string(&self.path).map_err(|e| Error::io(&self.path, e))?;
-        let file: LightFile = ron::Options::default()
-            .from_str(&text)
-            .map_err(|e| Error::SceneSyntax { path: self.path.clone(), message: e.to_string() })?;
+        let file: LightFile =
+            ron::Options::default().from_str(&text).map_err(|e| Error::SceneSyntax { path: self.path.clone(), message: e.to_string() })?;
         if file.frame_count != res.frame_count {
-            return Err(Error::value(&self.path, "frame_count", format!("lights are for {} frames but the scene's VEM has {}", file.frame_count, res.frame_count)));
+            return Err(Error::value(
+                &self.path,
+                "frame_count",
+                format!("lights are for {} frames but the scene's VEM has {}", file.frame_count, res.frame_count),
+            ));
         }
         for (k, l) in file.lights.iter().enumerate() {
             let field = |f: &str| format!("lights[{k}].{f}");
@@ -138,7 +141,11 @@ impl System for LoadLights {
                 return Err(Error::value(&self.path, field("radiance"), "must be finite"));
             }
             if l.start > l.end || l.end >= res.frame_count {
-                return Err(Error::value(&self.path, field("end"), format!("lifetime {}..={} is reversed or past the last frame", l.start, l.end)));
+                return Err(Error::value(
+                    &self.path,
+                    field("end"),
+                    format!("lifetime {}..={} is reversed or past the last frame", l.start, l.end),
+                ));
             }
             if let Some(t) = &l.track {
                 if t.len() != (l.end - l.start + 1) as usize || t.iter().any(|v| !Vec3::from(*v).is_finite()) {

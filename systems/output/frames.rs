@@ -39,7 +39,9 @@ impl System for WriteFrame {
         let (w, h) = (res.camera.width, res.camera.height);
         let t = res.frame;
         if let Some(k) = res.framebuffer.iter().position(|c| !c.is_finite()) {
-            return Err(Error::NonFinite { what: format!("frame {t}, pixel ({}, {}): {}", k % w as usize, k / w as usize, res.framebuffer[k]) });
+            return Err(Error::NonFinite {
+                what: format!("frame {t}, pixel ({}, {}): {}", k % w as usize, k / w as usize, res.framebuffer[k]),
+            });
         }
         create_dir(&res.out_dir.join("frames"))?;
         if self.exr {

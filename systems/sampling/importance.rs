@@ -88,7 +88,15 @@ fn gcd(mut a: u64, mut b: u64) -> u64 {
 }
 
 /// Draw the `n` samples of frame `t` (ids `t·n + k`). Black frames and pole hits yield fewer.
-pub fn draw_frame(map: &EnvMap, dist: &Distribution2D, t: u32, n: u32, pattern: XiPattern, seed: u64, same_every_frame: bool) -> Vec<Sample> {
+pub fn draw_frame(
+    map: &EnvMap,
+    dist: &Distribution2D,
+    t: u32,
+    n: u32,
+    pattern: XiPattern,
+    seed: u64,
+    same_every_frame: bool,
+) -> Vec<Sample> {
     if dist.is_black() {
         return Vec::new();
     }
@@ -138,4 +146,3 @@ impl System for SampleImportance {
         Ok(())
     }
 }
-

@@ -47,7 +47,13 @@ impl System for TracePrimary {
                         let [a, b, c] = accel.world_vertices(hit.triangle);
                         let b = barycentric(p, a, b, c);
                         let n = Vec3A::from(b.x * ns[0] + b.y * ns[1] + b.z * ns[2]).normalize_or_zero();
-                        if n == Vec3A::ZERO { ng } else if n.dot(ng) < 0.0 { -n } else { n }
+                        if n == Vec3A::ZERO {
+                            ng
+                        } else if n.dot(ng) < 0.0 {
+                            -n
+                        } else {
+                            n
+                        }
                     }
                     None => ng,
                 };

@@ -50,7 +50,8 @@ impl System for ShadeTiles {
             .find(|f| f.index == t)
             .map(|f| f.map.clone())
             .ok_or_else(|| Error::System { system: "shade_tiles", message: format!("no environment frame {t}") })?;
-        let gbuffer = res.gbuffer.as_ref().ok_or_else(|| Error::System { system: "shade_tiles", message: "trace_primary did not run".into() })?;
+        let gbuffer =
+            res.gbuffer.as_ref().ok_or_else(|| Error::System { system: "shade_tiles", message: "trace_primary did not run".into() })?;
         let accel = if self.shadows { res.accel.as_ref() } else { None };
         let (w, h) = (res.camera.width as usize, res.camera.height as usize);
         let vis = if self.shadows { res.visibility.as_ref() } else { None };
@@ -64,7 +65,16 @@ impl System for ShadeTiles {
 /// misses and the active lights; with `accel`, lights are shadow-tested by tracing. Returns
 /// the number of shadow rays traced.
 #[allow(clippy::too_many_arguments)]
-pub fn shade_frame(gbuffer: &GBuffer, env: &EnvMap, lights: &ActiveLights, accel: Option<&Accel>, w: usize, h: usize, tile: usize, out: &mut [Vec3]) -> u64 {
+pub fn shade_frame(
+    gbuffer: &GBuffer,
+    env: &EnvMap,
+    lights: &ActiveLights,
+    accel: Option<&Accel>,
+    w: usize,
+    h: usize,
+    tile: usize,
+    out: &mut [Vec3],
+) -> u64 {
     shade_frame_with(gbuffer, env, lights, accel, None, w, h, tile, out)
 }
 
