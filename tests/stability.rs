@@ -284,3 +284,53 @@ fn exposure_extremes_and_huge_values_stay_in_range() {
     .to_string();
     assert!(e.contains("output.exposure"), "{e}");
 }
+
+/// Synthetic samples: `per_frame` per frame over `frames` frames, directions on a spiral
+/// drifting with time, luminance varying; weights 1.
+fn synthetic_samples(frames: u32, per_frame: u32) -> Vec<dibl_ecs::components::Sample> {
+    (0..frames * per_frame)
+        .map(|id| {
+            let (t, k) = (id / per_frame, id % per_frame);
+            let phi = k as f32 * 2.4 + t as f32 * 0.01;
+            let y = 1.0 - 2.0 * (k as f32 + 0.5) / per_frame as f32;
+            let r = (1.0 - y * y).sqrt();
+            dibl_ecs::components::Sample {
+                id,
+                frame: t,
+                dir: Vec3::new(r * phi.cos(), y, r * phi.sin()),
+                weight: Vec3::splat(1.0 + (id % 5) as f32),
+                env_luminance: 1.0 + (id % 7) as f32 * 100.0,
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn clustering_ten_thousand_frames_and_extreme_weights() {
+    use dibl_ecs::systems::clustering::kmeans::{cluster_samples, KMeansParams, Metric};
+    let check = |samples: &[dibl_ecs::components::Sample], frames: u32, params: &KMeansParams| {
+        let out = cluster_samples(samples, frames, params).unwrap();
+        let total: f64 = samples.iter().map(|s| s.weight.x as f64).sum();
+        let energy: f64 = out.lights.iter().map(|l| l.light.radiance.x as f64 * l.lifetime.frames() as f64).sum();
+        assert!(((energy - total) / total).abs() < 1e-5, "energy {energy} vs {total}");
+        for l in &out.lights {
+            assert!(l.light.dir.is_finite() && (l.light.dir.length() - 1.0).abs() < 1e-4 && l.light.radiance.is_finite());
+            assert!(l.lifetime.start <= l.lifetime.end && l.lifetime.end < frames);
+        }
+        assert!(out.result.distance_sum.is_finite());
+        out
+    };
+    // 10 000 frames × 2 samples: the time term's 1/F is 1e-4 per frame.
+    let long = synthetic_samples(10_000, 2);
+    let out = check(&long, 10_000, &KMeansParams { max_iterations: 50, ..KMeansParams::paper(64, 3) });
+    assert_eq!(out.lights.len(), 64);
+    // Weights of 0 and 10⁶ in every position.
+    let short = synthetic_samples(20, 64);
+    for (alpha, beta, gamma) in [(1e6, 0.0, 0.0), (0.0, 1e6, 0.0), (0.0, 0.0, 1e6), (1e6, 1e6, 1e6), (1e6, 1.0, 1e-6)] {
+        let params = KMeansParams { metric: Metric { alpha, beta, gamma }, max_iterations: 100, ..KMeansParams::paper(32, 1) };
+        check(&short, 20, &params);
+    }
+    // k = 1: one light over the whole sequence carrying all the energy.
+    let out = check(&short, 20, &KMeansParams::paper(1, 1));
+    assert_eq!((out.lights.len(), out.lights[0].lifetime.start, out.lights[0].lifetime.end), (1, 0, 19));
+}
