@@ -166,6 +166,12 @@ pub fn summary(p: &Played) -> String {
         "frames {frames}, samples {}, lights {}, lights alive per frame {mean_lights:.1}\n",
         r.stats.samples, r.stats.lights
     ));
+    if let Some(k) = r.reports.get("cluster_kmeans") {
+        s.push_str(&format!(
+            "k-means: {} iterations, stopped: {}, converged: {}, final Σ D = {}\n",
+            k["iterations"], k["stop"], k["converged"], k["distance_sum"]
+        ));
+    }
     if rays > 0 && shade > 0.0 {
         s.push_str(&format!(
             "shadow rays {rays} ({:.0} per frame), {:.2} M rays/s in shading\n",
