@@ -145,6 +145,11 @@ fn error_panel<DB: DrawingBackend>(
             }))
             .map_err(|e| e.to_string())?;
     }
+    draw_legend(&mut chart)
+}
+
+/// The legend box every chart uses, upper right.
+fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(chart: &mut ChartContext<'a, DB, CT>) -> Result<(), String> {
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
@@ -152,8 +157,7 @@ fn error_panel<DB: DrawingBackend>(
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()
-        .map_err(|e| e.to_string())?;
-    Ok(())
+        .map_err(|e| e.to_string())
 }
 
 fn draw_error_vs_time<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &CompareReport) -> Result<(), String> {
@@ -201,15 +205,7 @@ fn e_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &CompareReport,
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 12))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| e.to_string())?;
-    Ok(())
+    draw_legend(&mut chart)
 }
 
 fn draw_inconsistency<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &CompareReport) -> Result<(), String> {
