@@ -17,6 +17,9 @@ use crate::Result;
 use hecs::World;
 use rayon::prelude::*;
 
+/// Mask words per parallel work item (64 words = 4096 pixels).
+const BLOCK_WORDS: usize = 64;
+
 /// Keeps one visibility mask per live light.
 pub struct CacheVisibility;
 
@@ -36,28 +39,35 @@ impl System for CacheVisibility {
         cache.masks.retain(|id, _| live.contains(id));
         let new: Vec<usize> = (0..res.active.len()).filter(|&j| !cache.masks.contains_key(&res.active.ids[j])).collect();
         let words = gbuffer.pixels.len().div_ceil(64);
-        let traced: Vec<(u32, Vec<u64>, u64)> = new
-            .par_iter()
-            .map(|&j| {
+        // Work items are (new light, block of pixels), so a frame with only a few new lights
+        // still keeps every thread busy; each block fills its own words of the mask.
+        let blocks = words.div_ceil(BLOCK_WORDS);
+        let traced: Vec<(Vec<u64>, u64)> = (0..new.len() * blocks)
+            .into_par_iter()
+            .map(|item| {
+                let (j, b) = (new[item / blocks], item % blocks);
                 let dir = res.active.dirs[j];
-                let mut mask = vec![0u64; words];
+                let w0 = b * BLOCK_WORDS;
+                let w1 = (w0 + BLOCK_WORDS).min(words);
+                let mut block = vec![0u64; w1 - w0];
                 let mut rays = 0;
-                for (k, p) in gbuffer.pixels.iter().enumerate() {
-                    if let PrimaryHit::Hit { origin, normal, .. } = p {
+                for k in 64 * w0..(64 * w1).min(gbuffer.pixels.len()) {
+                    if let PrimaryHit::Hit { origin, normal, .. } = &gbuffer.pixels[k] {
                         if normal.dot(dir) > 0.0 {
                             rays += 1;
                             if !accel.occluded(*origin, dir) {
-                                mask[k >> 6] |= 1 << (k & 63);
+                                block[(k >> 6) - w0] |= 1 << (k & 63);
                             }
                         }
                     }
                 }
-                (res.active.ids[j], mask, rays)
+                (block, rays)
             })
             .collect();
-        cache.rays_this_frame = traced.iter().map(|t| t.2).sum();
-        for (id, mask, _) in traced {
-            cache.masks.insert(id, mask);
+        cache.rays_this_frame = traced.iter().map(|t| t.1).sum();
+        for (n, chunk) in traced.chunks(blocks.max(1)).enumerate() {
+            let mask: Vec<u64> = chunk.iter().flat_map(|(block, _)| block.iter().copied()).collect();
+            cache.masks.insert(res.active.ids[new[n]], mask);
         }
         cache.peak_masks = cache.peak_masks.max(cache.masks.len());
         let peak_bytes = cache.peak_masks * words * 8;
