@@ -24,13 +24,14 @@ pub enum Error {
         /// What is wrong and what is allowed.
         message: String,
     },
-    /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    /// A file could not be read or written. (`cause` is shown in the message rather than
+    /// chained as a source, so `{:#}` does not print it twice.)
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// An image file (EXR, HDR, PNG, GIF) could not be decoded or encoded.
     #[error("{path}: {message}")]
@@ -69,8 +70,8 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
     /// An I/O error about `path`.
-    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Error::Io { path: path.into(), source }
+    pub fn io(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
+        Error::Io { path: path.into(), cause }
     }
 
     /// An image error about `path`.
