@@ -108,7 +108,7 @@ impl Accel {
     }
 
     /// [`Accel::occluded`] for an origin already in the normalised frame (see
-    /// [`Accel::to_local`]), for loops that cast many rays from one point.
+    /// [`Accel::to_local`]).
     #[inline]
     pub fn occluded_local(&self, origin: Vec3A, dir: Vec3A) -> bool {
         let ray = Ray::new_inf(origin, dir);
@@ -128,7 +128,7 @@ impl Accel {
         [t.v0, t.v1, t.v2].map(|v| v / self.scale + self.centre)
     }
 
-    /// Geometric unit normal (the triangle's winding decides its sign) of a triangle (leaf order), unnormalised orientation as wound.
+    /// Geometric unit normal of a triangle (leaf order); its sign follows the winding.
     #[inline]
     pub fn geometric_normal(&self, triangle: usize) -> Vec3A {
         let t = &self.triangles[triangle];

@@ -124,14 +124,14 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
     Ok(Played { out_dir, world, resources: res })
 }
 
-/// Remove the temporary files an interrupted run left (`.name.tmp`, see
-/// [`crate::io::write_atomic`]) in the output folder and its `frames/`.
+/// Remove the temporary files an interrupted run left (see [`crate::io::is_stale_temp`]) in
+/// the output folder and its `frames/`; those of runs still writing are left alone.
 fn remove_stale_temp_files(out_dir: &Path) {
     for dir in [out_dir.to_path_buf(), out_dir.join("frames")] {
         let Ok(entries) = std::fs::read_dir(&dir) else { continue };
         for e in entries.flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with('.') && name.ends_with(".tmp") {
+            if crate::io::is_stale_temp(&name) {
                 let _ = std::fs::remove_file(e.path());
             }
         }

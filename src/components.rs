@@ -1,6 +1,6 @@
 //! Components: the plain data that lives in the [`hecs::World`].
 //!
-//! Entities come in four kinds, told apart by their components:
+//! Entities come in five kinds, told apart by their components:
 //! - a **frame** of the VEM: [`EnvFrame`] (+ [`FrameDistribution`] once sampled);
 //! - a **sample** drawn from a frame: [`Sample`] (+ [`ClusterId`] once clustered);
 //! - a **cluster** of samples: [`Cluster`];

@@ -4,10 +4,20 @@
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
 
-/// The temporary path `write_atomic` writes to before renaming: `dir/.name.tmp`.
+/// The temporary path `write_atomic` writes to before renaming: `dir/.name.<pid>.tmp`.
+/// The process id keeps concurrent runs writing into one folder (shards of a job array)
+/// out of each other's temporary files.
 pub fn temp_path(path: &Path) -> PathBuf {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp"))
+    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+/// True for a temporary file of [`write_atomic`] whose writing process no longer runs (an
+/// interrupted run's leftover). Only judged where `/proc` tells which processes run.
+pub fn is_stale_temp(file_name: &str) -> bool {
+    let Some(stem) = file_name.strip_prefix('.').and_then(|n| n.strip_suffix(".tmp")) else { return false };
+    let Some(pid) = stem.rsplit('.').next().and_then(|p| p.parse::<u32>().ok()) else { return false };
+    Path::new("/proc/self").exists() && pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists()
 }
 
 /// Write `path` atomically: `write` fills the temporary file, which is then renamed to `path`.

@@ -72,6 +72,19 @@ impl Resources {
     }
 }
 
+impl Resources {
+    /// The name of a whole-run output file (`run.json`, `preview.gif`, `lights.png`): the
+    /// plain name for a run of every frame, `stem-AAAA-BBBB.ext` for a shard of frames
+    /// `AAAA..BBBB`, so shards writing into one folder do not overwrite each other's.
+    pub fn run_file(&self, stem: &str, ext: &str) -> PathBuf {
+        if self.frames == (0..self.frame_count) {
+            self.out_dir.join(format!("{stem}.{ext}"))
+        } else {
+            self.out_dir.join(format!("{stem}-{:04}-{:04}.{ext}", self.frames.start, self.frames.end))
+        }
+    }
+}
+
 /// The lights alive in the current frame as parallel arrays, sorted by light id, with the
 /// radiance that applies in this frame. Written by activation, read by shading.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -182,16 +195,6 @@ pub struct Timings {
 }
 
 impl Timings {
-    /// Total seconds of the preprocess stage.
-    pub fn preprocess_total(&self) -> f64 {
-        self.preprocess.iter().map(|(_, s)| s).sum()
-    }
-
-    /// Total seconds of the per-frame stage over all frames.
-    pub fn per_frame_total(&self) -> f64 {
-        self.per_frame.values().flatten().sum()
-    }
-
     /// Total seconds of `system` in the per-frame stage.
     pub fn per_frame_of(&self, system: &str) -> f64 {
         self.per_frame.get(system).map(|v| v.iter().sum()).unwrap_or(0.0)

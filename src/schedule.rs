@@ -62,18 +62,6 @@ impl Schedule {
         }
     }
 
-    /// Names of the systems in a stage, in order.
-    pub fn names(&self, stage: Stage) -> Vec<&'static str> {
-        match stage {
-            Stage::Preprocess => &self.preprocess,
-            Stage::PerFrame => &self.per_frame,
-            Stage::Finish => &self.finish,
-        }
-        .iter()
-        .map(|s| s.name())
-        .collect()
-    }
-
     /// The plan as text: one line per system with its parameters.
     pub fn describe(&self) -> String {
         let mut out = String::new();
@@ -119,15 +107,5 @@ impl Schedule {
             res.timings.finish.push((s.name().to_string(), t0.elapsed().as_secs_f64()));
         }
         Ok(())
-    }
-
-    /// Run every stage over `res.frames`, calling `on_frame` after each frame.
-    pub fn run(&mut self, world: &mut World, res: &mut Resources, mut on_frame: impl FnMut(u32)) -> Result<()> {
-        self.run_preprocess(world, res)?;
-        for t in res.frames.clone() {
-            self.run_frame(world, res, t)?;
-            on_frame(t);
-        }
-        self.run_finish(world, res)
     }
 }

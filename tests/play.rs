@@ -128,10 +128,22 @@ fn saved_lights_rerender_the_same_bytes_and_shards_concatenate() {
     assert!(dibl(&["play", s, "--out", full.to_str().unwrap()], "2").status.success());
     let lights = full.join("lights.ron");
     assert!(lights.exists() && full.join("lights.png").exists());
-    // Two shards rendered from the saved lights, with 1 and 2 threads.
+    // Two shards rendered from the saved lights at the same time into one folder, with 1 and
+    // 2 threads (as a job array would): neither disturbs the other's temporary files.
     let shards = dir.join("shards");
-    for (range, threads) in [("0..3", "1"), ("3..4", "2")] {
-        let r = dibl(&["play", s, "--out", shards.to_str().unwrap(), "--lights", lights.to_str().unwrap(), "--frames", range], threads);
+    let children: Vec<std::process::Child> = [("0..3", "1"), ("3..4", "2")]
+        .iter()
+        .map(|(range, threads)| {
+            Command::new(env!("CARGO_BIN_EXE_dibl-ecs"))
+                .args(["play", s, "--out", shards.to_str().unwrap(), "--lights", lights.to_str().unwrap(), "--frames", range])
+                .env("RAYON_NUM_THREADS", threads)
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for c in children {
+        let r = c.wait_with_output().unwrap();
         assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     }
     for t in 0..4 {
@@ -141,7 +153,10 @@ fn saved_lights_rerender_the_same_bytes_and_shards_concatenate() {
         }
     }
     // The shard's plan shows no sampling or clustering.
-    let run: serde_json::Value = serde_json::from_slice(&std::fs::read(shards.join("run.json")).unwrap()).unwrap();
+    // Each shard keeps its own run report (and GIF, light figure) under its frame range.
+    assert!(shards.join("run-0000-0003.json").exists() && shards.join("preview-0000-0003.gif").exists());
+    assert!(!shards.join("run.json").exists());
+    let run: serde_json::Value = serde_json::from_slice(&std::fs::read(shards.join("run-0003-0004.json")).unwrap()).unwrap();
     let plan: Vec<String> = run["plan"].as_array().unwrap().iter().map(|p| p[1].as_str().unwrap().to_string()).collect();
     assert!(plan.contains(&"load_lights".to_string()) && !plan.contains(&"sample_importance".to_string()), "{plan:?}");
     // A light file for another VEM length is refused with its field named.

@@ -3,7 +3,7 @@
 
 use crate::common::{chi2, chi2_p_value};
 use dibl_ecs::envmap::{texel_solid_angle, uv_to_dir, Distribution2D, EnvMap};
-use dibl_ecs::systems::sampling::{draw_frame, xi_point, XiPattern};
+use dibl_ecs::systems::sampling::{draw_frame, xi_points, XiPattern};
 use glam::Vec3;
 use std::f64::consts::PI;
 
@@ -36,7 +36,7 @@ fn chi2_of_sampler(map: &EnvMap, n: u32, pattern: XiPattern) -> f64 {
     let (w, h) = (map.width, map.height);
     let (fw, fh) = (2 * w, 2 * h);
     let mut observed = vec![0.0; fw * fh];
-    for s in (0..n).filter_map(|k| dist.sample(xi_point(pattern, 7, 0, k, n))) {
+    for s in xi_points(pattern, 7, 0, n).into_iter().filter_map(|xi| dist.sample(xi)) {
         // The texel is the sampler's own (its radiance sets the weight); the quarter inside
         // it comes from the direction. A direction within f32 rounding of a texel edge may
         // map across it, so the quarter is taken relative to the reported texel.
@@ -120,8 +120,7 @@ fn solid_angle_pdf_integrates_to_one() {
 fn pdf_of_sample_equals_pdf_function() {
     let map = test_map();
     let dist = Distribution2D::new(&map);
-    for k in 0..5000u32 {
-        let xi = xi_point(XiPattern::Independent, 3, 0, k, 5000);
+    for xi in xi_points(XiPattern::Independent, 3, 0, 5000) {
         let s = dist.sample(xi).unwrap();
         let p = dist.pdf(s.dir);
         assert!(((s.pdf - p) / p).abs() < 1e-4, "sample pdf {} vs pdf(dir) {p}", s.pdf);
@@ -151,8 +150,7 @@ fn dim_texels_keep_their_rate_beside_a_1e9_texel() {
     assert!(hi > lo, "the dim rows kept a non-empty CDF interval");
     let n = 40_000;
     let mut counts = vec![0.0; 2 * w];
-    for k in 0..n {
-        let xi = xi_point(XiPattern::Independent, 11, 0, k, n);
+    for xi in xi_points(XiPattern::Independent, 11, 0, n) {
         let s = dist.sample((xi.0, lo + (hi - lo) * xi.1)).unwrap();
         assert!(s.texel.1 >= 2, "left the dim rows");
         counts[(s.texel.1 - 2) * w + s.texel.0] += 1.0;

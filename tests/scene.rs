@@ -65,6 +65,15 @@ fn out_of_range_values_name_the_field() {
         let e = parse_err(&TINY.replace(from, to));
         assert!(e.contains(&format!("field `{field}`")), "{to}: {e}");
     }
+    assert!(parse_err(&TINY.replace("name: \"tiny\"", "name: \"..\"")).contains("field `name`"));
+    assert!(parse_err(
+        &TINY.replace("eye: (0.0, 1.0, 5.0)", "eye: (-3e38, 1.0, 5.0)").replace("target: (0.0, 1.0, 0.0)", "target: (3e38, 1.0, 0.0)")
+    )
+    .contains("camera.target"));
+    let many = TINY
+        .replace("Constant(radiance: (1.0, 1.0, 1.0))", "Constant(radiance: (1.0, 1.0, 1.0), frames: 1000000)")
+        .replace("samples: 4", "samples: 1048576");
+    assert!(parse_err(&many).contains("exceeds 2³² samples"));
     let seq = TINY.replace("Constant(radiance: (1.0, 1.0, 1.0))", r#"Sequence(pattern: "f_##.exr", start: 5, end: 2)"#);
     assert!(parse_err(&seq).contains("reversed"));
 }

@@ -6,7 +6,6 @@
 //! CDF steps below the f32 resolution of the running sum, and they are never drawn.
 
 use super::EnvMap;
-use crate::color::luminance;
 use glam::Vec3;
 use std::f64::consts::PI;
 
@@ -116,7 +115,8 @@ impl Distribution2D {
         let rows: Vec<Distribution1D> = (0..h)
             .map(|j| {
                 let sin_t = (PI * (j as f64 + 0.5) / h as f64).sin();
-                Distribution1D::new((0..w).map(|i| luminance(map.texel(i, j)) as f64 * sin_t))
+                // Luminance in f64: texels near f32::MAX would overflow an f32 weight to ∞.
+                Distribution1D::new((0..w).map(|i| luminance_f64(map.texel(i, j)) * sin_t))
             })
             .collect();
         let marginal = Distribution1D::new(rows.iter().map(|r| r.integral));
@@ -159,6 +159,12 @@ impl Distribution2D {
         let pdf_u = self.rows[j].pdf(u);
         pdf_u * pdf_v / (2.0 * PI * PI * sin_t)
     }
+}
+
+/// Rec. 709 luminance in f64.
+#[inline]
+fn luminance_f64(c: Vec3) -> f64 {
+    0.2126 * c.x as f64 + 0.7152 * c.y as f64 + 0.0722 * c.z as f64
 }
 
 /// `v` kept off the poles, where `sin θ = 0` would make the solid-angle pdf infinite.

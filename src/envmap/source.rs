@@ -55,7 +55,15 @@ pub fn load_frame(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets,
         EnvironmentConfig::SunSky { width, height, .. } => {
             let p = sky_params(cfg, t).expect("SunSky has sky params");
             let (w, h) = (*width as usize, *height as usize);
-            Ok((EnvMap { width: w, height: h, texels: render_sky(&p, w, h) }, 0))
+            let map = EnvMap { width: w, height: h, texels: render_sky(&p, w, h) };
+            if let Some(k) = map.first_invalid() {
+                // Only reachable when sun_to_sky · scale overflows f32 once splatted into a texel.
+                return Err(Error::image(
+                    assets.display_path("environment"),
+                    format!("SunSky frame {t}: texel ({}, {}) is {}; lower `sun_to_sky` or `scale`", k % w, k / w, map.texels[k]),
+                ));
+            }
+            Ok((map, 0))
         }
         EnvironmentConfig::Constant { radiance, width, height, .. } => {
             Ok((EnvMap::constant(*width as usize, *height as usize, Vec3::from(*radiance)), 0))

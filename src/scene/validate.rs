@@ -78,30 +78,40 @@ pub fn count(field: &str, n: u64, lo: u64, hi: u64) -> Result<(), Invalid> {
 
 /// Validate a whole scene file.
 pub fn validate(f: &SceneFile) -> Result<(), Invalid> {
-    if f.name.is_empty() || f.name.contains(['/', '\\']) {
-        return fail("name", "must be non-empty and contain no path separators");
-    }
+    name("name", &f.name)?;
     camera(&f.camera)?;
     for (k, g) in f.geometry.iter().enumerate() {
         geometry(&format!("geometry[{k}]"), g)?;
     }
     environment(&f.environment)?;
+    let frames = f.environment.frame_count() as u64;
     finite("output.exposure", f.output.exposure)?;
     if f.output.exposure.abs() > 64.0 {
         return fail("output.exposure", format!("must be within ±64 stops, got {}", f.output.exposure));
     }
     count("input.max_texels", f.input.max_texels, 1, 1 << 34)?;
     count("output.gif_delay_ms", f.output.gif_delay_ms as u64, 1, 60_000)?;
-    schedule("schedule", &f.schedule)?;
+    schedule("schedule", &f.schedule, frames)?;
     let mut names = std::collections::BTreeSet::new();
     for (k, v) in f.variants.iter().enumerate() {
         let field = format!("variants[{k}]");
-        if v.name.is_empty() || v.name == "default" || !names.insert(v.name.as_str()) {
-            return fail(format!("{field}.name"), format!("`{}` must be non-empty, unique and not `default`", v.name));
+        name(&format!("{field}.name"), &v.name)?;
+        if v.name == "default" || !names.insert(v.name.as_str()) {
+            return fail(format!("{field}.name"), format!("`{}` must be unique and not `default`", v.name));
         }
-        schedule(&format!("{field}.schedule"), &v.schedule)?;
+        schedule(&format!("{field}.schedule"), &v.schedule, frames)?;
     }
     Ok(())
+}
+
+/// A name that is also a folder name: `[A-Za-z0-9._@-]+`, not `.` or `..`.
+fn name(field: &str, n: &str) -> Result<(), Invalid> {
+    let ok = !n.is_empty() && n != "." && n != ".." && n.chars().all(|c| c.is_ascii_alphanumeric() || "._@-".contains(c));
+    if ok {
+        Ok(())
+    } else {
+        fail(field, format!("`{n}` must be letters, digits and `._@-` only (it names an output folder), not `.` or `..`"))
+    }
 }
 
 fn camera(c: &CameraConfig) -> Result<(), Invalid> {
@@ -109,8 +119,8 @@ fn camera(c: &CameraConfig) -> Result<(), Invalid> {
     finite3("camera.target", c.target)?;
     direction("camera.up", c.up)?;
     let fwd = glam::Vec3::from(c.target) - glam::Vec3::from(c.eye);
-    if fwd.length_squared() == 0.0 {
-        return fail("camera.target", "must differ from camera.eye");
+    if fwd.length_squared() == 0.0 || !fwd.length_squared().is_finite() {
+        return fail("camera.target", "must differ from camera.eye, by a finite distance");
     }
     if fwd.normalize().cross(glam::Vec3::from(c.up).normalize()).length() < 1e-6 {
         return fail("camera.up", "must not be parallel to the view direction");
@@ -221,8 +231,15 @@ fn environment(e: &EnvironmentConfig) -> Result<(), Invalid> {
     }
 }
 
-fn schedule(field: &str, s: &ScheduleConfig) -> Result<(), Invalid> {
+fn schedule(field: &str, s: &ScheduleConfig, frames: u64) -> Result<(), Invalid> {
     s.sampler.validate(&format!("{field}.sampler"))?;
+    let crate::systems::sampling::SamplerConfig::Importance { samples, .. } = s.sampler;
+    if frames * samples as u64 > u32::MAX as u64 {
+        return fail(
+            format!("{field}.sampler.samples"),
+            format!("{samples} samples × {frames} frames exceeds 2³² samples (sample ids are u32)"),
+        );
+    }
     s.clusterer.validate(&format!("{field}.clusterer"))?;
     s.shading.validate(&format!("{field}.shading"))
 }

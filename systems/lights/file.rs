@@ -131,8 +131,12 @@ impl System for LoadLights {
                 format!("lights are for {} frames but the scene's VEM has {}", file.frame_count, res.frame_count),
             ));
         }
+        let mut ids = std::collections::HashSet::new();
         for (k, l) in file.lights.iter().enumerate() {
             let field = |f: &str| format!("lights[{k}].{f}");
+            if !ids.insert(l.id) {
+                return Err(Error::value(&self.path, field("id"), format!("id {} appears twice (ids key the shadow masks)", l.id)));
+            }
             let dir = Vec3::from(l.dir);
             if !dir.is_finite() || (dir.length() - 1.0).abs() > 1e-3 {
                 return Err(Error::value(&self.path, field("dir"), format!("must be a finite unit vector, got {:?}", l.dir)));
@@ -155,7 +159,11 @@ impl System for LoadLights {
         }
         res.stats.lights += file.lights.len() as u64;
         for l in file.lights {
-            let light = Light { id: l.id, dir: Vec3::from(l.dir), radiance: Vec3::from(l.radiance) };
+            // Directions we saved are unit to f32 rounding and load unchanged, so a reloaded
+            // light set renders the same bytes; hand-written ones are normalised.
+            let d = Vec3::from(l.dir);
+            let dir = if (d.length() - 1.0).abs() > 4.0 * f32::EPSILON { d.normalize() } else { d };
+            let light = Light { id: l.id, dir, radiance: Vec3::from(l.radiance) };
             let life = Lifetime { start: l.start, end: l.end };
             match l.track {
                 Some(t) => world.spawn((light, life, RadianceTrack(t.into_iter().map(Vec3::from).collect()))),

@@ -22,7 +22,7 @@ impl System for WriteGif {
     }
 
     fn run(&mut self, _world: &mut World, res: &mut Resources) -> Result<()> {
-        let path = res.out_dir.join("preview.gif");
+        let path = res.run_file("preview", "gif");
         let (w, h) = (res.camera.width, res.camera.height);
         let delay = Delay::from_numer_denom_ms(res.scene.file.output.gif_delay_ms, 1);
         let mut bytes = Vec::new();

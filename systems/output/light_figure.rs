@@ -62,7 +62,7 @@ impl System for WriteLightFigure {
                 ring(&mut img, uv.x * w as f32, (row * h) as f32 + uv.y * h as f32, r, colour, (row * h, (row + 1) * h));
             }
         }
-        let path = res.out_dir.join("lights.png");
+        let path = res.run_file("lights", "png");
         write_atomic(&path, |tmp| img.save_with_format(tmp, image::ImageFormat::Png).map_err(|e| Error::image(&path, e)))?;
         res.written.push(path);
         Ok(())

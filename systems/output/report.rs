@@ -68,7 +68,7 @@ impl System for WriteRunReport {
     }
 
     fn run(&mut self, _world: &mut World, res: &mut Resources) -> Result<()> {
-        let path = res.out_dir.join("run.json");
+        let path = res.run_file("run", "json");
         let plan = res
             .reports
             .get("plan")

@@ -44,50 +44,44 @@ pub struct SampleImportance {
 /// Sampling stream tag, so other systems keyed by the same seed draw unrelated numbers.
 const TAG: u64 = 0x5a3_91e;
 
-/// The ξ of sample `k` of `n` in frame `t` under `pattern`; deterministic in its arguments.
-pub fn xi_point(pattern: XiPattern, seed: u64, t: u32, k: u32, n: u32) -> (f64, f64) {
-    let mut rng = stream([TAG, seed, t as u64, k as u64]);
+/// The `n` points ξ ∈ [0, 1)² of frame `t` under `pattern`, in sample order;
+/// deterministic in the arguments (point `k` uses the stream keyed by (seed, t, k)).
+pub fn xi_points(pattern: XiPattern, seed: u64, t: u32, n: u32) -> Vec<(f64, f64)> {
     match pattern {
-        XiPattern::Independent => (uniform_f64(&mut rng), uniform_f64(&mut rng)),
+        XiPattern::Independent => (0..n)
+            .map(|k| {
+                let mut rng = stream([TAG, seed, t as u64, k as u64]);
+                (uniform_f64(&mut rng), uniform_f64(&mut rng))
+            })
+            .collect(),
         XiPattern::Stratified => {
-            // Latin hypercube: stratum k on one axis, stratum perm(k) on the other, where perm
-            // is a per-frame pseudo-random permutation (a keyed Feistel-free shuffle: rank of
-            // the hash among all n, computed by sorting once per frame would be O(n log n) per
-            // call; instead use a bijective affine map modulo n with a per-frame odd step).
-            let (a, b) = affine_perm(seed, t, n);
-            let pk = ((a as u128 * k as u128 + b as u128) % n as u128) as u64;
-            let jitter = (uniform_f64(&mut rng), uniform_f64(&mut rng));
-            ((k as f64 + jitter.0) / n as f64, (pk as f64 + jitter.1) / n as f64)
+            // Latin hypercube: point k sits in stratum k of the first axis and stratum π(k) of
+            // the second, π a uniformly random permutation of the frame (Fisher–Yates).
+            let mut perm: Vec<u32> = (0..n).collect();
+            let mut rng = stream([TAG ^ 0xa11e, seed, t as u64, 0]);
+            for i in (1..n as usize).rev() {
+                let j = (uniform_f64(&mut rng) * (i + 1) as f64) as usize;
+                perm.swap(i, j.min(i));
+            }
+            (0..n)
+                .map(|k| {
+                    let mut rng = stream([TAG, seed, t as u64, k as u64]);
+                    let jitter = (uniform_f64(&mut rng), uniform_f64(&mut rng));
+                    ((k as f64 + jitter.0) / n as f64, (perm[k as usize] as f64 + jitter.1) / n as f64)
+                })
+                .collect()
         }
         XiPattern::Halton => {
             let h = hash_key([TAG, seed, t as u64, u64::MAX]);
             let shift = (unit_from_hash(h), unit_from_hash(crate::rng::mix64(h)));
-            let x = (radical_inverse(k as u64 + 1, 2) + shift.0).fract();
-            let y = (radical_inverse(k as u64 + 1, 3) + shift.1).fract();
-            (x, y)
+            (0..n)
+                .map(|k| ((radical_inverse(k as u64 + 1, 2) + shift.0).fract(), (radical_inverse(k as u64 + 1, 3) + shift.1).fract()))
+                .collect()
         }
     }
 }
 
-/// A bijection `k ↦ (a·k + b) mod n` with `gcd(a, n) = 1`, chosen per (seed, frame).
-fn affine_perm(seed: u64, t: u32, n: u32) -> (u64, u64) {
-    let n = n.max(1) as u64;
-    let h = hash_key([TAG ^ 0xa11e, seed, t as u64, 0]);
-    let mut a = (h % n).max(1);
-    while gcd(a, n) != 1 {
-        a = a % n + 1;
-    }
-    (a, crate::rng::mix64(h) % n)
-}
-
-fn gcd(mut a: u64, mut b: u64) -> u64 {
-    while b != 0 {
-        (a, b) = (b, a % b);
-    }
-    a
-}
-
-/// Draw the `n` samples of frame `t` (ids `t·n + k`). Black frames and pole hits yield fewer.
+/// Draw the `n` samples of frame `t` (ids `t·n + k`). A black frame yields none.
 pub fn draw_frame(
     map: &EnvMap,
     dist: &Distribution2D,
@@ -101,9 +95,11 @@ pub fn draw_frame(
         return Vec::new();
     }
     let key_t = if same_every_frame { 0 } else { t };
-    (0..n)
-        .filter_map(|k| {
-            let s = dist.sample(xi_point(pattern, seed, key_t, k, n))?;
+    xi_points(pattern, seed, key_t, n)
+        .into_iter()
+        .zip(0..n)
+        .filter_map(|(xi, k)| {
+            let s = dist.sample(xi)?;
             let l = map.texel(s.texel.0, s.texel.1);
             let weight = (l.as_dvec3() / (n as f64 * s.pdf)).as_vec3();
             if !weight.is_finite() {

@@ -7,7 +7,7 @@
 
 mod importance;
 
-pub use importance::{draw_frame, xi_point, SampleImportance};
+pub use importance::{draw_frame, xi_points, SampleImportance};
 
 use crate::scene::validate::{count, Invalid};
 use crate::schedule::System;

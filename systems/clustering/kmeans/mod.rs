@@ -40,10 +40,9 @@
 //! - `max Lum = 0` → the luminance term is 0 for every pair; one frame → the time term is 0.
 //! - Ties in the assignment go to the lowest centroid index.
 //!
-//! Speed (`cargo bench --bench clustering`, 2 threads): at the paper's size — 100 frames ×
-//! 1024 sun-sky samples, k = 512 — the run converges in 113 iterations in ~1.2 s with 136×
-//! fewer distance evaluations than brute force (~59 s); 1000 frames take ~16 s for 300
-//! iterations. `P` is evaluated as `atan2(|u×v|, u·v)/π`, equal to DESIGN's
+//! Speed (`cargo bench --bench clustering`, 2 threads, measured figures in README): at the
+//! paper's size — 100 frames × 1024 sun-sky samples, k = 512 — the run converges in 113
+//! iterations in under 2 s with 136× fewer distance evaluations than brute force. `P` is evaluated as `atan2(|u×v|, u·v)/π`, equal to DESIGN's
 //! `arccos(u·v)/π` but accurate near 0 and π, which the bound tests need.
 //!
 //! Samples are sorted by [`Sample::id`] first (hecs order is arbitrary); all parallel work is
