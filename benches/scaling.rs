@@ -43,7 +43,10 @@ fn row(label: &str, scene: Scene) {
     let stage = |n: &str| r.timings.preprocess.iter().filter(|(s, _)| s == n).map(|(_, t)| t).sum::<f64>();
     let frames = r.stats.shadow_rays.len().max(1) as f64;
     let per_frame = ["activate_lights", "cache_visibility", "shade_tiles"].iter().map(|s| r.timings.per_frame_of(s)).sum::<f64>() / frames;
-    let it = r.reports.get("cluster_kmeans").map_or("—".to_string(), |k| format!("{} ({})", k["iterations"], k["stop"].as_str().unwrap_or("")));
+    let it = r
+        .reports
+        .get("cluster_kmeans")
+        .map_or("—".to_string(), |k| format!("{} ({})", k["iterations"], k["stop"].as_str().unwrap_or("")));
     let alive = r.stats.lights_active.iter().map(|&x| x as f64).sum::<f64>() / frames;
     println!(
         "| {label} | {} | {} | {:.2} | {:.2} | {it} | {:.1} | {:.1} | {:.0} | {:.0} |",
