@@ -234,3 +234,21 @@ fn reused_visibility_gives_the_same_bytes_with_fewer_rays() {
     }
     assert!(rays[0] < rays[1], "reuse traced {} rays, direct {}", rays[0], rays[1]);
 }
+
+#[test]
+fn vem_writes_every_frame_as_the_environment_loads_it() {
+    let dir = temp_dir("vem");
+    let scene = dir.join("tiny.ron");
+    std::fs::write(&scene, TINY).unwrap();
+    let out = dir.join("vem");
+    let r = dibl(&["vem", scene.to_str().unwrap(), "--out", out.to_str().unwrap()], "2");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let s = dibl_ecs::scene::Scene::load(&scene).unwrap();
+    for t in 0..4 {
+        let p = out.join(format!("{t:04}.exr"));
+        let written = dibl_ecs::envmap::io::decode_env(&p, &std::fs::read(&p).unwrap(), 1 << 20).unwrap();
+        let (loaded, _) = dibl_ecs::envmap::source::load_frame(&s.file.environment, &s.file.input, &s.assets, t).unwrap();
+        assert!(written == loaded, "frame {t} differs from the VEM as loaded");
+    }
+    assert!(!out.join("0004.exr").exists());
+}
