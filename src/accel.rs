@@ -39,6 +39,8 @@ pub struct Accel {
     /// Half the extent of the scene's bounding box's diagonal (world units), the scale of
     /// ray offsets.
     pub scene_radius: f32,
+    /// World-space bounding box `(min, max)` of each mesh, for [`Accel::beam_clear`].
+    pub mesh_boxes: Vec<(Vec3A, Vec3A)>,
 }
 
 /// A closest hit.
@@ -56,11 +58,18 @@ impl Accel {
         let mut tris = Vec::new();
         let mut albedo = Vec::new();
         let mut normals = Vec::new();
+        let mut mesh_boxes = Vec::new();
         for m in meshes {
+            let first = tris.len();
             for (k, t) in m.triangles.iter().enumerate() {
                 tris.push(Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() });
                 albedo.push(m.albedo[k]);
                 normals.push(m.normals.as_ref().map(|n| n[k]));
+            }
+            if tris.len() > first {
+                mesh_boxes.push(tris[first..].iter().fold((Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)), |(lo, hi), t| {
+                    (lo.min(t.v0).min(t.v1).min(t.v2), hi.max(t.v0).max(t.v1).max(t.v2))
+                }));
             }
         }
         if tris.is_empty() {
@@ -85,6 +94,7 @@ impl Accel {
             centre,
             scale,
             scene_radius,
+            mesh_boxes,
             bvh,
         })
     }
@@ -113,6 +123,38 @@ impl Accel {
     pub fn occluded_local(&self, origin: Vec3A, dir: Vec3A) -> bool {
         let ray = Ray::new_inf(origin, dir);
         !self.bvh.ray_traverse_miss(ray, |r, id| intersect(&self.triangles[id], r))
+    }
+
+    /// True when no ray `o + t·dir` with `o` in the box `[lo, hi]` and `t ≥ 0` can reach any
+    /// mesh's bounding box — so none of those shadow rays is occluded, and none need be
+    /// traced. Exact as a cull: a ray from `c + δ` (`c` the box centre, `|δ| ≤ h` its
+    /// half-extent) meets a box `B` only if the central ray meets `B` grown by `h`, so a
+    /// `true` here never changes a ray's answer. The grown boxes also get a margin of
+    /// 4·10⁻⁶ · scene radius, above the slack of the widened triangle test ([`EDGE_EPSILON`]
+    /// of an edge at most 2 radii long) and below the 10⁻⁵ · radius that shadow-ray origins
+    /// are lifted off their surface ([`Accel::offset_scale`]), so rays leaving a flat floor
+    /// upwards are not taken for hits on it. A tile's shadow rays towards one
+    /// light are such a parallel bundle; most that leave the ground away from an object's
+    /// shadow are cleared without traversal.
+    pub fn beam_clear(&self, lo: Vec3A, hi: Vec3A, dir: Vec3A) -> bool {
+        let (c, h) = (0.5 * (lo + hi), 0.5 * (hi - lo) + Vec3A::splat(4e-6 * self.scene_radius));
+        self.mesh_boxes.iter().all(|&(blo, bhi)| {
+            let (elo, ehi) = (blo - h, bhi + h);
+            let (mut t0, mut t1) = (0.0f32, f32::INFINITY);
+            for a in 0..3 {
+                if dir[a] == 0.0 {
+                    // Parallel to this slab: inside it for every t, or never.
+                    if c[a] < elo[a] || c[a] > ehi[a] {
+                        return true;
+                    }
+                } else {
+                    let (ta, tb) = ((elo[a] - c[a]) / dir[a], (ehi[a] - c[a]) / dir[a]);
+                    t0 = t0.max(ta.min(tb));
+                    t1 = t1.min(ta.max(tb));
+                }
+            }
+            !(t0 <= t1) // NaN (non-finite input) counts as a possible hit
+        })
     }
 
     /// A world point in the BVH's normalised frame.

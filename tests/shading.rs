@@ -179,3 +179,38 @@ fn tiny_and_huge_scenes_have_no_shadow_acne() {
         }
     }
 }
+
+#[test]
+fn beam_culling_of_shadow_bundles_changes_no_pixel() {
+    // The church scene's first frame with per-frame lights, shaded with the tile beam cull and
+    // with culling disabled (one unbounded mesh box): identical pixels, fewer rays traced.
+    use dibl_ecs::scene::{EnvironmentConfig, Scene};
+    let mut scene = Scene::load(std::path::Path::new("scenes/sun-sky.ron")).unwrap().with_variant("per-frame").unwrap();
+    if let EnvironmentConfig::SunSky { frames, .. } = &mut scene.file.environment {
+        *frames = 2;
+    }
+    let dir = temp_dir("beam");
+    let (mut world, mut res) = world_for(scene, &dir);
+    let sched = res.scene.schedule.clone();
+    let mut sampler = sampling::build(&sched.sampler, sched.seed);
+    let mut clusterer = clustering::build(&sched.clusterer, sched.seed);
+    run(
+        &mut world,
+        &mut res,
+        &mut [
+            &mut LoadEnvironment { all_frames: true },
+            &mut LoadGeometry,
+            sampler.as_mut(),
+            clusterer.as_mut(),
+            &mut shading::BuildBvh,
+            &mut shading::TracePrimary,
+            &mut ActivateLights,
+        ],
+    );
+    shade(&mut world, &mut res, true);
+    let (culled, culled_rays) = (res.framebuffer.clone(), res.stats.shadow_rays[0]);
+    res.accel.as_mut().unwrap().mesh_boxes = vec![(Vec3A::splat(f32::MIN), Vec3A::splat(f32::MAX))];
+    shade(&mut world, &mut res, true);
+    assert!(culled == res.framebuffer, "culling changed pixels");
+    assert!(culled_rays < res.stats.shadow_rays[1], "the cull traced {culled_rays} rays, tracing all {}", res.stats.shadow_rays[1]);
+}

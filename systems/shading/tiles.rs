@@ -143,7 +143,11 @@ fn shade_tile(
     }
     let mut irradiance = vec![Vec3::ZERO; points.len()];
     let mut rays = 0u64;
+    let (lo, hi) = points.iter().fold((Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
     for ((dir, radiance), mask) in lights.dirs.iter().zip(&lights.radiance).zip(masks.iter()) {
+        // A tile's rays towards one light form a parallel bundle: when it misses every mesh,
+        // none of them is occluded (an exact cull, see `Accel::beam_clear`).
+        let accel = accel.filter(|a| mask.is_some() || points.is_empty() || !a.beam_clear(lo, hi, *dir));
         for (k, &(_, origin, normal)) in points.iter().enumerate() {
             let cos = normal.dot(*dir);
             if cos <= 0.0 {

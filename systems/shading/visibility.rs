@@ -14,6 +14,7 @@
 use crate::resources::{PrimaryHit, Resources, VisibilityCache};
 use crate::schedule::System;
 use crate::Result;
+use glam::Vec3A;
 use hecs::World;
 use rayon::prelude::*;
 
@@ -51,13 +52,25 @@ impl System for CacheVisibility {
                 let w1 = (w0 + BLOCK_WORDS).min(words);
                 let mut block = vec![0u64; w1 - w0];
                 let mut rays = 0;
-                for k in 64 * w0..(64 * w1).min(gbuffer.pixels.len()) {
-                    if let PrimaryHit::Hit { origin, normal, .. } = &gbuffer.pixels[k] {
-                        if normal.dot(dir) > 0.0 {
+                for w in w0..w1 {
+                    // The word's 64 pixels: lit ones, and whether their parallel shadow rays can
+                    // reach any mesh at all (an exact cull, see `Accel::beam_clear`).
+                    let pixels = 64 * w..(64 * w + 64).min(gbuffer.pixels.len());
+                    let lit: Vec<(usize, Vec3A)> = pixels
+                        .filter_map(|k| match &gbuffer.pixels[k] {
+                            PrimaryHit::Hit { origin, normal, .. } if normal.dot(dir) > 0.0 => Some((k, *origin)),
+                            _ => None,
+                        })
+                        .collect();
+                    let Some(&(_, first)) = lit.first() else { continue };
+                    let (lo, hi) = lit.iter().fold((first, first), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+                    let clear = accel.beam_clear(lo, hi, dir);
+                    for (k, origin) in lit {
+                        if clear || {
                             rays += 1;
-                            if !accel.occluded(*origin, dir) {
-                                block[(k >> 6) - w0] |= 1 << (k & 63);
-                            }
+                            !accel.occluded(origin, dir)
+                        } {
+                            block[w - w0] |= 1 << (k & 63);
                         }
                     }
                 }
