@@ -56,16 +56,20 @@ impl System for CacheVisibility {
                     // The word's 64 pixels: lit ones, and whether their parallel shadow rays can
                     // reach any mesh at all (an exact cull, see `Accel::beam_clear`).
                     let pixels = 64 * w..(64 * w + 64).min(gbuffer.pixels.len());
-                    let lit: Vec<(usize, Vec3A)> = pixels
-                        .filter_map(|k| match &gbuffer.pixels[k] {
-                            PrimaryHit::Hit { origin, normal, .. } if normal.dot(dir) > 0.0 => Some((k, *origin)),
-                            _ => None,
-                        })
-                        .collect();
-                    let Some(&(_, first)) = lit.first() else { continue };
-                    let (lo, hi) = lit.iter().fold((first, first), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+                    let lit = |k: usize| match &gbuffer.pixels[k] {
+                        PrimaryHit::Hit { origin, normal, .. } if normal.dot(dir) > 0.0 => Some(*origin),
+                        _ => None,
+                    };
+                    let (mut lo, mut hi) = (Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN));
+                    for o in pixels.clone().filter_map(lit) {
+                        (lo, hi) = (lo.min(o), hi.max(o));
+                    }
+                    if lo.x > hi.x {
+                        continue; // no lit pixel in this word
+                    }
                     let clear = accel.beam_clear(lo, hi, dir);
-                    for (k, origin) in lit {
+                    for k in pixels {
+                        let Some(origin) = lit(k) else { continue };
                         if clear || {
                             rays += 1;
                             !accel.occluded(origin, dir)
