@@ -99,15 +99,22 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
     let bar = if opts.progress {
         let b = indicatif::ProgressBar::new((frames.end - frames.start) as u64);
         b.set_style(
-            indicatif::ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} frames  {elapsed} (eta {eta})")
+            indicatif::ProgressStyle::with_template("{msg:>18} [{bar:40}] {pos}/{len} frames  {elapsed} (eta {eta})")
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         b.set_message("preprocess");
+        b.enable_steady_tick(std::time::Duration::from_millis(250));
         Some(b)
     } else {
         None
     };
-    schedule.run_preprocess(&mut world, &mut res)?;
+    // Long preprocess systems (clustering a thousand frames) show which one is running.
+    schedule.run_preprocess_with(&mut world, &mut res, |name| {
+        if let Some(b) = &bar {
+            b.set_message(name.to_string());
+            b.tick();
+        }
+    })?;
     if let Some(b) = &bar {
         b.set_message("frames");
     }

@@ -80,7 +80,13 @@ impl Schedule {
 
     /// Run the preprocess stage.
     pub fn run_preprocess(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
+        self.run_preprocess_with(world, res, |_| {})
+    }
+
+    /// Run the preprocess stage, calling `starting(name)` before each system (for progress).
+    pub fn run_preprocess_with(&mut self, world: &mut World, res: &mut Resources, mut starting: impl FnMut(&str)) -> Result<()> {
         for s in &mut self.preprocess {
+            starting(s.name());
             let t0 = Instant::now();
             s.run(world, res)?;
             res.timings.preprocess.push((s.name().to_string(), t0.elapsed().as_secs_f64()));
