@@ -151,7 +151,7 @@ impl Distribution2D {
         if self.is_black() {
             return 0.0;
         }
-        let (u, v) = uv_f64(d);
+        let (u, v) = super::dir_to_uv_f64(d.as_dvec3());
         let v = off_pole(v);
         let sin_t = (v * PI).sin();
         let j = ((v * self.height as f64) as usize).min(self.height - 1);
@@ -173,15 +173,6 @@ fn luminance_f64(c: Vec3) -> f64 {
 #[inline]
 fn off_pole(v: f64) -> f64 {
     v.clamp(f64::EPSILON, 1.0 - f64::EPSILON)
-}
-
-/// `(u, v)` of a direction in f64, for pdf evaluation without f32 rounding across texels.
-fn uv_f64(d: Vec3) -> (f64, f64) {
-    let (x, y, z) = (d.x as f64, d.y as f64, d.z as f64);
-    let n = (x * x + y * y + z * z).sqrt();
-    let mut u = x.atan2(-z) / (2.0 * PI);
-    u -= u.floor();
-    (u, (y / n).clamp(-1.0, 1.0).acos() / PI)
 }
 
 #[cfg(test)]

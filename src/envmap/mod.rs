@@ -10,7 +10,7 @@ pub mod io;
 pub mod sky;
 pub mod source;
 
-use glam::{Vec2, Vec3};
+use glam::{DVec3, Vec2, Vec3};
 use std::f64::consts::PI;
 
 pub use distribution::Distribution2D;
@@ -61,6 +61,22 @@ pub fn dir_to_uv(d: Vec3) -> Vec2 {
     Vec2::new(u as f32, v as f32)
 }
 
+/// `(u, v)` in [0, 1)² of a direction in f64 (normalised here), for code that must not
+/// round across texel edges: the sampler's pdf and the sun splat.
+#[inline]
+pub fn dir_to_uv_f64(d: DVec3) -> (f64, f64) {
+    let n = d.length();
+    let mut u = d.x.atan2(-d.z) / (2.0 * PI);
+    u -= u.floor();
+    (u, (d.y / n).clamp(-1.0, 1.0).acos() / PI)
+}
+
+/// Texel `(i, j)` holding the f64 `(u, v)`, clamped into the map (u may round to 1.0).
+#[inline]
+pub fn texel_of_f64((u, v): (f64, f64), width: usize, height: usize) -> (usize, usize) {
+    (((u * width as f64) as usize).min(width - 1), ((v * height as f64) as usize).min(height - 1))
+}
+
 /// Unit direction of `(u, v)`: `θ = vπ`, `φ = 2πu`, `d = (sinθ sinφ, cosθ, −sinθ cosφ)`.
 #[inline]
 pub fn uv_to_dir(u: f64, v: f64) -> Vec3 {
@@ -83,12 +99,12 @@ pub fn texel_center_dir(i: usize, j: usize, width: usize, height: usize) -> Vec3
     uv_to_dir((i as f64 + 0.5) / width as f64, (j as f64 + 0.5) / height as f64)
 }
 
-/// Solid angle (sr) of a texel in row `j`: `(2π/W)(cos θ_top − cos θ_bottom)`.
+/// Solid angle (sr) of a texel in row `j`: `(2π/W)(cos θ_top − cos θ_bottom)`, evaluated as
+/// `(2π/W) · 2 sin(θ_mid) sin(Δθ/2)`, which does not cancel for thin rows of tall maps.
 #[inline]
 pub fn texel_solid_angle(j: usize, width: usize, height: usize) -> f64 {
-    let t0 = PI * j as f64 / height as f64;
-    let t1 = PI * (j + 1) as f64 / height as f64;
-    2.0 * PI / width as f64 * (t0.cos() - t1.cos())
+    let (t0, t1) = (PI * j as f64 / height as f64, PI * (j + 1) as f64 / height as f64);
+    2.0 * PI / width as f64 * 2.0 * (0.5 * (t0 + t1)).sin() * (0.5 * (t1 - t0)).sin()
 }
 
 #[cfg(test)]

@@ -17,6 +17,8 @@
 //! part of the sun disc with y < 0 is occluded. The fits only cover θ_s ≤ 90°, so a set sun is
 //! modelled as sitting on the horizon, and the sky and ground are faded by a smoothstep over
 //! elevations [-6°, 0°] (civil twilight) down to 1e-3 of day: sunsets stay finite and monotone.
+
+use super::{dir_to_uv_f64, texel_of_f64, texel_solid_angle};
 use glam::{DVec3, Vec3};
 use std::f64::consts::PI;
 
@@ -96,22 +98,6 @@ fn dir_from(el: f64, az: f64) -> DVec3 {
 /// [-90°, 90°].
 pub fn sun_direction(p: &SkyParams) -> Vec3 {
     dir_from(elevation_rad(p), azimuth_rad(p)).as_vec3()
-}
-
-/// Texel (i, j) containing unit direction `d` in a `w × h` lat-long map.
-fn texel_of(d: DVec3, w: usize, h: usize) -> (usize, usize) {
-    let a = d.x.atan2(-d.z) / (2.0 * PI);
-    let u = a - a.floor();
-    let v = d.y.clamp(-1.0, 1.0).acos() / PI;
-    // u can round to exactly 1.0 for tiny negative angles; that texel is the last column.
-    (((u * w as f64) as usize).min(w - 1), ((v * h as f64) as usize).min(h - 1))
-}
-
-/// Solid angle (sr) of any texel in row `j`: (2π/W)(cos θ_top − cos θ_bottom), written as a
-/// product of sines to avoid cancellation near the poles of large maps.
-fn texel_solid_angle(j: usize, w: usize, h: usize) -> f64 {
-    let (t0, t1) = (j as f64 * PI / h as f64, (j + 1) as f64 * PI / h as f64);
-    (2.0 * PI / w as f64) * 2.0 * (0.5 * (t0 + t1)).sin() * (0.5 * (t1 - t0)).sin()
 }
 
 /// Sky brightness multiplier: 1 by day, smoothstep down to `NIGHT_FLOOR` over civil twilight,
@@ -244,7 +230,7 @@ pub fn splat_sun(p: &SkyParams, width: usize, height: usize, out: &mut [Vec3]) {
         if d.y < 0.0 {
             continue;
         }
-        let (i, j) = texel_of(d, width, height);
+        let (i, j) = texel_of_f64(dir_to_uv_f64(d), width, height);
         let inv_omega = 1.0 / texel_solid_angle(j, width, height);
         out[j * width + i] += (sample_power * inv_omega).as_vec3();
     }
@@ -348,7 +334,7 @@ mod tests {
             let ok: Vec<usize> = [(0.0, nudge), (0.0, -nudge), (nudge, 0.0), (-nudge, 0.0)]
                 .map(|(de, da)| {
                     let s = sun_direction(&params(30.0, az)).as_dvec3();
-                    let (i, j) = texel_of(dir_from(s.y.asin() + de, s.x.atan2(-s.z) + da), w, h);
+                    let (i, j) = texel_of_f64(dir_to_uv_f64(dir_from(s.y.asin() + de, s.x.atan2(-s.z) + da)), w, h);
                     j * w + i
                 })
                 .to_vec();
@@ -401,7 +387,7 @@ mod tests {
             for &(w, h) in &[(256usize, 128usize), (64, 32)] {
                 let (u, v) = ((az as f64 / 360.0).rem_euclid(1.0), (90.0 - el as f64) / 180.0);
                 let want = ((u * w as f64).floor() as usize, (v * h as f64).floor() as usize);
-                assert_eq!(texel_of(s.as_dvec3(), w, h), want, "el={el} az={az}");
+                assert_eq!(texel_of_f64(dir_to_uv_f64(s.as_dvec3()), w, h), want, "el={el} az={az}");
                 // ...and where the crate's own lookup finds it.
                 assert_eq!(crate::envmap::texel_of(crate::envmap::dir_to_uv(s), w, h), want);
             }
