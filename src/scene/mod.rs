@@ -1,4 +1,4 @@
-//! The RON scene format. A scene file is parsed strictly into the raw types of [`file`]
+//! The RON scene format. A scene file is parsed strictly into the raw types of [`file`](mod@file)
 //! (unknown fields and names are errors with `line:col`), then validated into a
 //! [`Scene`] whose values are known to be in range ([`validate`]).
 //!
