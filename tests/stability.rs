@@ -334,3 +334,21 @@ fn clustering_ten_thousand_frames_and_extreme_weights() {
     let out = check(&short, 20, &KMeansParams::paper(1, 1));
     assert_eq!((out.lights.len(), out.lights[0].lifetime.start, out.lights[0].lifetime.end), (1, 0, 19));
 }
+
+#[test]
+fn cycle_detection_triggers_on_identical_samples() {
+    // Identical samples: every sample ties to cluster 0, the empty clusters are re-seeded
+    // with one sample each, whose centroid then equals the others' to rounding, and the
+    // assignment alternates between two states. The detector must stop it as a 2-cycle
+    // (not run to max_iterations), with finite lights carrying all the energy.
+    use dibl_ecs::systems::clustering::kmeans::{cluster_samples, KMeansParams, StopReason};
+    let s = dibl_ecs::components::Sample { id: 0, frame: 2, dir: Vec3::new(0.0, 0.6, 0.8), weight: Vec3::splat(0.5), env_luminance: 4.0 };
+    let samples: Vec<_> = (0..50).map(|id| dibl_ecs::components::Sample { id, ..s }).collect();
+    for k in [2, 5] {
+        let out = cluster_samples(&samples, 10, &KMeansParams::paper(k, 1)).unwrap();
+        assert!(matches!(out.result.stop, StopReason::Cycle { period: 2, .. }), "{:?}", out.result.stop);
+        assert!(out.result.iterations < 10);
+        let energy: f32 = out.lights.iter().map(|l| l.light.radiance.x * l.lifetime.frames() as f32).sum();
+        assert!((energy - 25.0).abs() < 1e-4 && out.lights.iter().all(|l| l.light.dir.is_finite()));
+    }
+}
