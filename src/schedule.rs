@@ -39,12 +39,20 @@ pub struct Schedule {
     pub per_frame: Vec<Box<dyn System>>,
     /// Finish stage.
     pub finish: Vec<Box<dyn System>>,
+    /// Systems the scene does not need, each with the reason it was left out.
+    pub left_out: Vec<(&'static str, &'static str)>,
 }
 
 impl Schedule {
     /// Append a system to a stage.
     pub fn add(&mut self, stage: Stage, system: impl System + 'static) -> &mut Self {
         self.stage_mut(stage).push(Box::new(system));
+        self
+    }
+
+    /// Record a system left out of the schedule and why (printed by the plan).
+    pub fn leave_out(&mut self, system: &'static str, why: &'static str) -> &mut Self {
+        self.left_out.push((system, why));
         self
     }
 
@@ -73,6 +81,12 @@ impl Schedule {
             }
             for s in systems {
                 out.push_str(&format!("  {:<20} {}\n", s.name(), s.params()));
+            }
+        }
+        if !self.left_out.is_empty() {
+            out.push_str("left out:\n");
+            for (name, why) in &self.left_out {
+                out.push_str(&format!("  {name}: {why}\n"));
             }
         }
         out

@@ -63,6 +63,14 @@ pub fn build_schedule(scene: &Scene, opts: &RunOptions) -> Schedule {
     s.add(Stage::Preprocess, environment::LoadEnvironment { all_frames: lights && opts.lights.is_none() });
     if geometry {
         s.add(Stage::Preprocess, geometry::LoadGeometry);
+    } else {
+        s.leave_out("load_geometry, build_bvh", "no geometry: every pixel shows the environment");
+    }
+    if !lights {
+        let why = if geometry { "Reference shading samples the environment per pixel" } else { "no geometry to light" };
+        s.leave_out("sampling, clustering, activate_lights", why);
+    } else if opts.lights.is_some() {
+        s.leave_out("sampling, clustering", "lights come from the file given with --lights");
     }
     if lights {
         match &opts.lights {
@@ -88,6 +96,12 @@ pub fn build_schedule(scene: &Scene, opts: &RunOptions) -> Schedule {
         let persistent = opts.lights.is_some() || !matches!(scene.schedule.clusterer, clustering::ClustererConfig::PerFrame);
         if persistent && opts.reuse_visibility && matches!(scene.schedule.shading, shading::ShadingConfig::Tiles { shadows: true, .. }) {
             s.add(Stage::PerFrame, shading::CacheVisibility);
+        } else if !persistent {
+            s.leave_out("cache_visibility", "per-frame lights live one frame: a mask would be used once");
+        } else if !opts.reuse_visibility {
+            s.leave_out("cache_visibility", "--no-reuse");
+        } else {
+            s.leave_out("cache_visibility", "no shadow rays to reuse");
         }
     }
     s.add_boxed(Stage::PerFrame, shading::build(&scene.schedule.shading));
@@ -102,6 +116,8 @@ pub fn build_schedule(scene: &Scene, opts: &RunOptions) -> Schedule {
     );
     if formats.contains(&Format::Gif) {
         s.add(Stage::Finish, output::WriteGif);
+    } else {
+        s.leave_out("write_gif", "Gif is not among output.formats");
     }
     if lights {
         s.add(Stage::Finish, output::WriteLightFigure);

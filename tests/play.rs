@@ -102,7 +102,9 @@ fn plan_lists_only_what_the_scene_needs() {
     std::fs::write(&bare, bare_text).unwrap();
     let r = dibl(&["plan", bare.to_str().unwrap()], "1");
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let text = String::from_utf8_lossy(&r.stdout);
+    let full = String::from_utf8_lossy(&r.stdout);
+    let (text, left_out) = full.split_once("left out:").expect("the plan says what it left out");
+    assert!(left_out.contains("no geometry") && left_out.contains("write_gif"), "{left_out}");
     for s in ["build_bvh", "sample_importance", "activate_lights", "write_gif", "load_geometry"] {
         assert!(!text.contains(s), "{s} scheduled without need:\n{text}");
     }
@@ -111,7 +113,8 @@ fn plan_lists_only_what_the_scene_needs() {
     let reference = dir.join("reference.ron");
     std::fs::write(&reference, TINY.replace("clusterer: PerFrame", "clusterer: PerFrame, shading: Reference(spp: 4)")).unwrap();
     let r = dibl(&["plan", reference.to_str().unwrap()], "1");
-    let text = String::from_utf8_lossy(&r.stdout);
+    let full = String::from_utf8_lossy(&r.stdout);
+    let text = full.split("left out:").next().unwrap();
     assert!(text.contains("shade_reference") && text.contains("build_bvh"), "{text}");
     for s in ["sample_importance", "cluster_per_frame", "activate_lights", "save_lights", "write_light_figure"] {
         assert!(!text.contains(s), "{s} scheduled for a reference:\n{text}");
