@@ -6,7 +6,6 @@ use crate::envmap::source::load_frame;
 use crate::io::create_dir;
 use crate::resources::Resources;
 use crate::scene::Scene;
-use crate::schedule::Stage;
 use crate::systems::{build_schedule, RunOptions};
 use crate::{Error, Result};
 use hecs::World;
@@ -85,29 +84,13 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
     let mut schedule = build_schedule(&scene, &opts.run_options());
     let mut res = Resources::new(Arc::new(scene), out_dir.clone());
     res.frames = frames.clone();
-    let mut plan = Vec::new();
-    for (stage, name) in [(Stage::Preprocess, "preprocess"), (Stage::PerFrame, "per_frame"), (Stage::Finish, "finish")] {
-        let systems = match stage {
-            Stage::Preprocess => &schedule.preprocess,
-            Stage::PerFrame => &schedule.per_frame,
-            Stage::Finish => &schedule.finish,
-        };
-        plan.extend(systems.iter().map(|s| (name.to_string(), s.name().to_string(), s.params())));
-    }
+    let plan = schedule.entries();
     res.reports.insert("plan".into(), serde_json::to_value(plan).unwrap_or_default());
     let mut world = World::new();
-    let bar = if opts.progress {
-        let b = indicatif::ProgressBar::new((frames.end - frames.start) as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{msg:>18} [{bar:40}] {pos}/{len} frames  {elapsed} (eta {eta})")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b.set_message("preprocess");
+    let bar = frames_bar(opts.progress, frames.end - frames.start, "preprocess");
+    if let Some(b) = &bar {
         b.enable_steady_tick(std::time::Duration::from_millis(250));
-        Some(b)
-    } else {
-        None
-    };
+    }
     // Long preprocess systems (clustering a thousand frames) show which one is running.
     schedule.run_preprocess_with(&mut world, &mut res, |name| {
         if let Some(b) = &bar {
@@ -129,6 +112,20 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
     }
     schedule.run_finish(&mut world, &mut res)?;
     Ok(Played { out_dir, world, resources: res })
+}
+
+/// A progress bar over `len` frames on stderr (hidden when stderr is not a terminal), or
+/// none when `on` is false.
+pub(crate) fn frames_bar(on: bool, len: u32, msg: &'static str) -> Option<indicatif::ProgressBar> {
+    on.then(|| {
+        let b = indicatif::ProgressBar::new(len as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{msg:>18} [{bar:40}] {pos}/{len} frames  {elapsed} (eta {eta})")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b.set_message(msg);
+        b
+    })
 }
 
 /// Remove the temporary files an interrupted run left (see [`crate::io::is_stale_temp`]) in

@@ -334,18 +334,6 @@ fn mean_pairs(pairs: &[[f64; 2]]) -> [f64; 2] {
     [0, 1].map(|k| if pairs.is_empty() { f64::NAN } else { pairs.iter().map(|e| e[k]).sum::<f64>() / pairs.len() as f64 })
 }
 
-fn progress_bar(on: bool, len: u32, msg: &'static str) -> Option<indicatif::ProgressBar> {
-    on.then(|| {
-        let b = indicatif::ProgressBar::new(len as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} frames  {elapsed} (eta {eta})")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b.set_message(msg);
-        b
-    })
-}
-
 /// A folder name for a variant: its name with anything but `[A-Za-z0-9._@-]` replaced.
 fn dir_name(name: &str) -> String {
     name.chars().map(|c| if c.is_ascii_alphanumeric() || "._@-".contains(c) { c } else { '_' }).collect()

@@ -70,6 +70,15 @@ impl Schedule {
         }
     }
 
+    /// Every scheduled system as `(stage, name, parameters)`, in run order; stages are
+    /// named `preprocess`, `per_frame`, `finish` (as in `run.json`).
+    pub fn entries(&self) -> Vec<(String, String, String)> {
+        [("preprocess", &self.preprocess), ("per_frame", &self.per_frame), ("finish", &self.finish)]
+            .iter()
+            .flat_map(|(stage, systems)| systems.iter().map(move |s| (stage.to_string(), s.name().to_string(), s.params())))
+            .collect()
+    }
+
     /// The plan as text: one line per system with its parameters.
     pub fn describe(&self) -> String {
         let mut out = String::new();

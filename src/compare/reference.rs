@@ -48,7 +48,7 @@ pub(super) fn reference_pass(
     let mask: Vec<bool> = gbuffer.pixels.iter().map(|h| matches!(h, PrimaryHit::Hit { .. })).collect();
     let (w, n) = (res.camera.width as usize, res.camera.pixel_count());
     let frames = scene.file.environment.frame_count();
-    let bar = progress_bar(opts.progress, frames, "reference");
+    let bar = app::frames_bar(opts.progress, frames, "reference");
     let mut summary = ReferenceSummary {
         params: *p,
         pixel_filter: PIXEL_FILTER.into(),
