@@ -1,0 +1,414 @@
+//! Ray casting against the scene's triangles through a BVH that `obvhs` builds (8-wide,
+//! compressed; its slow builder, which splits large triangles first) and that [`wide`]
+//! decodes to float boxes for the CPU. Shadow rays run our own any-hit loop ([`wide`]),
+//! with an 8-lane AVX node test where the CPU has it; closest hits run obvhs's traversal
+//! loop with our node test.
+//!
+//! The triangles are stored in the BVH's leaf order, so a leaf's primitive id indexes them
+//! directly (a split triangle appears once per leaf that holds a part of it).
+//!
+//! The BVH lives in a normalised frame: the scene is centred and scaled to a radius of
+//! [`LOCAL_RADIUS`], so absolute tolerances in the BVH code behave alike for scenes of 10⁻⁴
+//! and 10⁴ units. (obvhs's own node test clamps the entry distance to an absolute 10⁻⁴,
+//! `cwbvh/node.rs`, which in world units skipped surfaces near a ray's origin; the frame was
+//! introduced against that, and our node tests have no clamp at all.) Every method here
+//! takes and returns world units.
+
+pub mod wide;
+
+use crate::geometry::Mesh;
+use glam::{UVec2, Vec3, Vec3A};
+use obvhs::triangle::Triangle;
+use obvhs::BvhBuildParams;
+use std::time::Duration;
+use wide::{SlabRay, WideBvh, WideNode};
+
+/// Radius of the scene in the BVH's normalised frame.
+pub const LOCAL_RADIUS: f32 = 1024.0;
+
+/// The acceleration structure and the triangle data shading needs at a hit.
+pub struct Accel {
+    /// The BVH, over the triangles in the normalised frame.
+    pub bvh: WideBvh,
+    /// Triangles in leaf order, in the normalised frame (`(p − centre) · scale`).
+    pub triangles: Vec<EdgeTriangle>,
+    /// Centre of the scene's bounding box (world).
+    pub centre: Vec3A,
+    /// World-to-normalised scale.
+    pub scale: f32,
+    /// Lambertian albedo per triangle, leaf order.
+    pub albedo: Vec<Vec3>,
+    /// Per-corner shading normals per triangle (leaf order) where the mesh has them.
+    pub normals: Vec<Option<[Vec3; 3]>>,
+    /// Half the extent of the scene's bounding box's diagonal (world units), the scale of
+    /// ray offsets.
+    pub scene_radius: f32,
+    /// World-space bounding box `(min, max)` of each mesh, for [`Accel::beam_clear`].
+    pub mesh_boxes: Vec<(Vec3A, Vec3A)>,
+}
+
+/// A closest hit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Distance along the unit ray.
+    pub t: f32,
+    /// Triangle index in leaf order.
+    pub triangle: usize,
+}
+
+impl Accel {
+    /// Build over the meshes' triangles (in the given order). `None` for no triangles.
+    pub fn build<'a>(meshes: impl IntoIterator<Item = &'a Mesh>) -> Option<Accel> {
+        let mut tris = Vec::new();
+        let mut albedo = Vec::new();
+        let mut normals = Vec::new();
+        let mut mesh_boxes = Vec::new();
+        for m in meshes {
+            let first = tris.len();
+            for (k, t) in m.triangles.iter().enumerate() {
+                tris.push(Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() });
+                albedo.push(m.albedo[k]);
+                normals.push(m.normals.as_ref().map(|n| n[k]));
+            }
+            if tris.len() > first {
+                mesh_boxes.push(tris[first..].iter().fold((Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)), |(lo, hi), t| {
+                    (lo.min(t.v0).min(t.v1).min(t.v2), hi.max(t.v0).max(t.v1).max(t.v2))
+                }));
+            }
+        }
+        if tris.is_empty() {
+            return None;
+        }
+        let (lo, hi) = tris.iter().fold((Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)), |(lo, hi), t| {
+            (lo.min(t.v0).min(t.v1).min(t.v2), hi.max(t.v0).max(t.v1).max(t.v2))
+        });
+        let (centre, scene_radius) = (0.5 * (lo + hi), 0.5 * (hi - lo).length());
+        let scale = if scene_radius > 0.0 && scene_radius.is_finite() { LOCAL_RADIUS / scene_radius } else { 1.0 };
+        for t in &mut tris {
+            for v in [&mut t.v0, &mut t.v1, &mut t.v2] {
+                *v = (*v - centre) * scale;
+            }
+        }
+        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(&tris, BvhBuildParams::slow_build(), &mut Duration::default());
+        let order: Vec<usize> = bvh.primitive_indices.iter().map(|&i| i as usize).collect();
+        Some(Accel {
+            triangles: order.iter().map(|&i| EdgeTriangle::new(&tris[i])).collect(),
+            albedo: order.iter().map(|&i| albedo[i]).collect(),
+            normals: order.iter().map(|&i| normals[i]).collect(),
+            centre,
+            scale,
+            scene_radius,
+            mesh_boxes,
+            bvh: WideBvh::from_cwbvh(&bvh.nodes),
+        })
+    }
+
+    /// Closest hit along the unit ray `origin + t·dir`, `t ∈ [0, ∞)` (world units).
+    #[inline]
+    pub fn intersect(&self, origin: Vec3A, dir: Vec3A) -> Option<Hit> {
+        let o = self.to_local(origin);
+        let slab = SlabRay::new(o, dir);
+        let mut state = slab.traversal();
+        let mut node: &WideNode;
+        let (mut tmax, mut hit) = (f32::INFINITY, None);
+        obvhs::traverse!(self.bvh, node, state, node.intersect(&slab, 0.0, tmax), {
+            let id = state.primitive_id as usize;
+            let t = intersect(&self.triangles[id], o, dir, tmax);
+            if t < tmax {
+                tmax = t;
+                hit = Some(id);
+            }
+        });
+        hit.map(|triangle| Hit { t: tmax / self.scale, triangle })
+    }
+
+    /// True when anything lies along `origin + t·dir`, `t ≥ 0` (any-hit, early out).
+    #[inline]
+    pub fn occluded(&self, origin: Vec3A, dir: Vec3A) -> bool {
+        self.occluded_local(self.to_local(origin), dir)
+    }
+
+    /// [`Accel::occluded`] for an origin already in the normalised frame (see
+    /// [`Accel::to_local`]).
+    #[inline]
+    pub fn occluded_local(&self, origin: Vec3A, dir: Vec3A) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if x86_64_v3() {
+            // SAFETY: the CPU has the features the function is compiled for (checked above).
+            return unsafe { self.occluded_v3(origin, dir) };
+        }
+        self.occluded_portable(origin, dir)
+    }
+
+    /// [`Accel::occluded_local`] compiled for x86-64-v3 (AVX2, BMI, POPCNT). No FMA
+    /// contraction happens without fast-math, so both paths compute the same floats.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+    unsafe fn occluded_v3(&self, origin: Vec3A, dir: Vec3A) -> bool {
+        let slab = SlabRay::new(origin, dir);
+        // SAFETY: this function only runs on CPUs with AVX (see `x86_64_v3`).
+        let test = |n: &WideNode| unsafe { n.hit_children_avx(&slab) };
+        self.bvh.any_hit(test, |id| intersect(&self.triangles[id], origin, dir, f32::INFINITY) < f32::INFINITY)
+    }
+
+    /// [`Accel::occluded_local`] for any CPU.
+    #[inline(always)]
+    pub fn occluded_portable(&self, origin: Vec3A, dir: Vec3A) -> bool {
+        let slab = SlabRay::new(origin, dir);
+        let test = |n: &WideNode| n.hit_children(&slab, 0.0, f32::INFINITY);
+        self.bvh.any_hit(test, |id| intersect(&self.triangles[id], origin, dir, f32::INFINITY) < f32::INFINITY)
+    }
+
+    /// True when no ray `o + t·dir` with `o` in the box `[lo, hi]` and `t ≥ 0` can reach any
+    /// mesh's bounding box — so none of those shadow rays is occluded, and none need be
+    /// traced. Exact as a cull: a ray from `c + δ` (`c` the box centre, `|δ| ≤ h` its
+    /// half-extent) meets a box `B` only if the central ray meets `B` grown by `h`, so a
+    /// `true` here never changes a ray's answer. The grown boxes also get a margin of
+    /// 4·10⁻⁶ · scene radius, above the slack of the widened triangle test ([`EDGE_EPSILON`]
+    /// of an edge at most 2 radii long) and below the 10⁻⁵ · radius that shadow-ray origins
+    /// are lifted off their surface ([`Accel::offset_scale`]), so rays leaving a flat floor
+    /// upwards are not taken for hits on it. A tile's shadow rays towards one
+    /// light are such a parallel bundle; most that leave the ground away from an object's
+    /// shadow are cleared without traversal.
+    pub fn beam_clear(&self, lo: Vec3A, hi: Vec3A, dir: Vec3A) -> bool {
+        let (c, h) = (0.5 * (lo + hi), 0.5 * (hi - lo) + Vec3A::splat(4e-6 * self.scene_radius));
+        self.mesh_boxes.iter().all(|&(blo, bhi)| {
+            let (elo, ehi) = (blo - h, bhi + h);
+            let (mut t0, mut t1) = (0.0f32, f32::INFINITY);
+            for a in 0..3 {
+                if dir[a] == 0.0 {
+                    // Parallel to this slab: inside it for every t, or never.
+                    if c[a] < elo[a] || c[a] > ehi[a] {
+                        return true;
+                    }
+                } else {
+                    let (ta, tb) = ((elo[a] - c[a]) / dir[a], (ehi[a] - c[a]) / dir[a]);
+                    t0 = t0.max(ta.min(tb));
+                    t1 = t1.min(ta.max(tb));
+                }
+            }
+            !(t0 <= t1) // NaN (non-finite input) counts as a possible hit
+        })
+    }
+
+    /// A world point in the BVH's normalised frame.
+    #[inline]
+    pub fn to_local(&self, p: Vec3A) -> Vec3A {
+        (p - self.centre) * self.scale
+    }
+
+    /// The corners of a triangle (leaf order) in world units.
+    #[inline]
+    pub fn world_vertices(&self, triangle: usize) -> [Vec3A; 3] {
+        let t = &self.triangles[triangle];
+        [t.v0, t.v0 + t.e1, t.v0 + t.e2].map(|v| v / self.scale + self.centre)
+    }
+
+    /// Geometric unit normal of a triangle (leaf order); its sign follows the winding.
+    #[inline]
+    pub fn geometric_normal(&self, triangle: usize) -> Vec3A {
+        let t = &self.triangles[triangle];
+        t.e1.cross(t.e2).normalize_or_zero()
+    }
+
+    /// How far to move a point `p` off the surface so a ray leaving it does not hit the
+    /// surface again: a fixed fraction of the scene's size plus a few ulps of `p`'s largest
+    /// coordinate, so the offset scales with the scene (10⁻⁴ or 10⁴ units alike).
+    #[inline]
+    pub fn offset_scale(&self, p: Vec3A) -> f32 {
+        1e-5 * self.scene_radius + 64.0 * f32::EPSILON * p.abs().max_element()
+    }
+}
+
+/// A triangle as one corner and the two edges leaving it, the form the intersection test
+/// reads (normalised frame).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EdgeTriangle {
+    /// First corner.
+    pub v0: Vec3A,
+    /// `v1 − v0`.
+    pub e1: Vec3A,
+    /// `v2 − v0`.
+    pub e2: Vec3A,
+}
+
+impl EdgeTriangle {
+    /// From three corners.
+    pub fn new(t: &Triangle) -> EdgeTriangle {
+        EdgeTriangle { v0: t.v0, e1: t.v1 - t.v0, e2: t.v2 - t.v0 }
+    }
+}
+
+/// True when the CPU runs x86-64-v3 code (checked once; std caches the answer).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn x86_64_v3() -> bool {
+    use std::arch::is_x86_feature_detected as has;
+    has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") && has!("lzcnt") && has!("popcnt")
+}
+
+/// Relative slack of the barycentric inside test (see [`intersect`]).
+pub const EDGE_EPSILON: f32 = 1e-6;
+
+/// Distance `t ∈ [0, tmax]` along `o + t·d` to a triangle (Möller–Trumbore), `∞` for a miss, with the barycentric inside
+/// test widened by [`EDGE_EPSILON`]. obvhs's own test rejects a ray that lands exactly on an
+/// edge shared by two triangles from both sides (a −0.0 barycentric counts as outside), so
+/// closed meshes leak light and show holes along edges and quad diagonals; the slack closes
+/// them at the cost of triangles 10⁻⁶ larger than drawn.
+///
+/// The tests run on the unnormalised barycentrics (`u·det`, `v·det`, `t·det` against
+/// `±det`), so a miss costs no division; most triangles a ray is tested against are misses.
+#[inline(always)]
+pub fn intersect(tri: &EdgeTriangle, o: Vec3A, d: Vec3A, tmax: f32) -> f32 {
+    let (e1, e2) = (tri.e1, tri.e2);
+    let p = d.cross(e2);
+    let det = e1.dot(p);
+    if det == 0.0 || !det.is_finite() {
+        return f32::INFINITY;
+    }
+    let (sign, abs_det) = (det.signum(), det.abs());
+    let slack = EDGE_EPSILON * abs_det;
+    let s = o - tri.v0;
+    let u = sign * s.dot(p);
+    if u < -slack || u > abs_det + slack {
+        return f32::INFINITY;
+    }
+    let q = s.cross(e1);
+    let v = sign * d.dot(q);
+    if v < -slack || u + v > abs_det + slack {
+        return f32::INFINITY;
+    }
+    let t = e2.dot(q) / det;
+    if t >= 0.0 && t <= tmax {
+        t
+    } else {
+        f32::INFINITY
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{stream, uniform_f64};
+
+    /// 3000 random small triangles in a cube and a ground quad, so rays meet many boxes.
+    fn soup() -> Mesh {
+        let mut rng = stream([7, 1, 2, 3]);
+        let mut r = || uniform_f64(&mut rng) as f32;
+        let mut m = Mesh::default();
+        for _ in 0..3000 {
+            let c = Vec3::new(r(), r(), r()) * 10.0 - 5.0;
+            let corner = |r: &mut dyn FnMut() -> f32| c + Vec3::new(r(), r(), r()) - 0.5;
+            let t = [corner(&mut r), corner(&mut r), corner(&mut r)];
+            m.push(t, Vec3::splat(0.5));
+        }
+        m.push_quad(
+            [Vec3::new(-8.0, -6.0, -8.0), Vec3::new(-8.0, -6.0, 8.0), Vec3::new(8.0, -6.0, 8.0), Vec3::new(8.0, -6.0, -8.0)],
+            Vec3::ONE,
+        );
+        m
+    }
+
+    /// Rays from inside and outside the soup, some along the axes (zero direction terms).
+    fn rays() -> Vec<(Vec3A, Vec3A)> {
+        let mut rng = stream([7, 4, 5, 6]);
+        let mut r = || uniform_f64(&mut rng) as f32 * 2.0 - 1.0;
+        (0..4000)
+            .map(|k| {
+                let o = Vec3A::new(r(), r(), r()) * if k % 2 == 0 { 6.0 } else { 12.0 };
+                let d = match k % 8 {
+                    1 => Vec3A::X,
+                    3 => -Vec3A::Y,
+                    5 => Vec3A::new(r(), 0.0, r()),
+                    _ => Vec3A::new(r(), r(), r()),
+                };
+                (o, d.normalize_or(Vec3A::Z))
+            })
+            .collect()
+    }
+
+    /// Closest and any hit by testing every triangle, in the BVH's frame.
+    fn brute(a: &Accel, o: Vec3A, d: Vec3A) -> Option<(f32, usize)> {
+        let o = a.to_local(o);
+        a.triangles
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (intersect(t, o, d, f32::INFINITY), i))
+            .filter(|h| h.0.is_finite())
+            .min_by(|x, y| x.0.total_cmp(&y.0))
+    }
+
+    #[test]
+    fn traversal_finds_what_testing_every_triangle_finds() {
+        let mesh = soup();
+        let a = Accel::build([&mesh]).unwrap();
+        let (mut hits, mut occluded) = (0, 0);
+        for (o, d) in rays() {
+            let want = brute(&a, o, d);
+            assert_eq!(a.occluded(o, d), want.is_some(), "any hit of {o} {d}");
+            occluded += want.is_some() as usize;
+            let got = a.intersect(o, d);
+            // The same triangle, or one at the same distance (a shared edge).
+            let same = match (got, want) {
+                (Some(g), Some((t, id))) => g.triangle == id || (g.t * a.scale - t).abs() <= 1e-6 * t,
+                (g, w) => g.is_none() && w.is_none(),
+            };
+            assert!(same, "closest hit of {o} {d}: {got:?} vs {want:?}");
+            hits += got.is_some() as usize;
+        }
+        // Both answers occur often, or the comparison would prove little.
+        assert!(occluded > 1000 && occluded < 3000 && hits == occluded, "{occluded} occluded, {hits} hits");
+    }
+
+    #[test]
+    fn every_triangle_meets_every_box_above_it() {
+        // obvhs's slow builder splits large triangles first, so a leaf may hold a triangle
+        // whose part inside the leaf's box is all that box must contain; what always holds
+        // is that the triangle's bounds meet every box on the way down, and that every
+        // triangle sits in some leaf.
+        let mesh = soup();
+        let a = Accel::build([&mesh]).unwrap();
+        let mut seen = vec![false; mesh.len()];
+        let local = |v: Vec3| a.to_local(Vec3A::from(v));
+        let original: Vec<EdgeTriangle> =
+            mesh.triangles.iter().map(|t| EdgeTriangle::new(&Triangle { v0: local(t[0]), v1: local(t[1]), v2: local(t[2]) })).collect();
+        let mut todo: Vec<(u32, Vec<(Vec3A, Vec3A)>)> = vec![(0, Vec::new())];
+        while let Some((i, above)) = todo.pop() {
+            let n = &a.bvh.nodes[i as usize];
+            for c in (0..8).filter(|&c| n.child_meta[c] != 0) {
+                let lane = |k: usize| n.planes[k][c / 4][c % 4];
+                let mut chain = above.clone();
+                chain.push((Vec3A::new(lane(0), lane(2), lane(4)), Vec3A::new(lane(1), lane(3), lane(5))));
+                if n.inner >> c & 1 == 1 {
+                    todo.push((n.child[c], chain));
+                    continue;
+                }
+                for id in n.child[c] as usize..n.child[c] as usize + n.count[c] as usize {
+                    let t = a.triangles[id];
+                    let vs = [t.v0, t.v0 + t.e1, t.v0 + t.e2];
+                    let (lo, hi) = (vs[0].min(vs[1]).min(vs[2]), vs[0].max(vs[1]).max(vs[2]));
+                    assert!(chain.iter().all(|(blo, bhi)| lo.cmple(*bhi).all() && hi.cmpge(*blo).all()), "triangle {id} misses a box");
+                    if let Some(k) = original.iter().position(|o| *o == t) {
+                        seen[k] = true;
+                    }
+                }
+            }
+        }
+        assert!(seen.iter().all(|&s| s), "every triangle is in some leaf");
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx_and_portable_traversals_agree() {
+        if !x86_64_v3() {
+            return;
+        }
+        let mesh = soup();
+        let a = Accel::build([&mesh]).unwrap();
+        for (o, d) in rays() {
+            let o = a.to_local(o);
+            // SAFETY: checked above.
+            assert_eq!(unsafe { a.occluded_v3(o, d) }, a.occluded_portable(o, d));
+        }
+    }
+}

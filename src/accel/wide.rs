@@ -1,0 +1,289 @@
+//! obvhs's 8-wide BVH with its child boxes decoded to `f32`, traversed by obvhs's own
+//! [`obvhs::traverse!`] loop with a node test of ours.
+//!
+//! A `CwBvhNode` stores each child box as 8-bit offsets from the node's corner, so every
+//! node visit converts 48 bytes to floats one lane at a time before any slab test; on a
+//! million-triangle mesh that decoding is most of a shadow ray's cost. [`WideBvh`] keeps the
+//! same tree, child order and leaf encoding (so obvhs's traversal loop and its octant-ordered
+//! child selection run unchanged) but stores the boxes as floats, rounded outwards so each
+//! contains its quantised box, in a layout two 4-lane slab tests read directly. It costs
+//! 256 bytes per node instead of 80.
+
+use glam::{Vec3A, Vec4};
+use obvhs::cwbvh::node::CwBvhNode;
+use obvhs::cwbvh::Traversal;
+
+/// One node: the boxes of up to 8 children and obvhs's metadata for them.
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+pub struct WideNode {
+    /// Child slab planes: `planes[2·axis + side][half]` holds, for children `4·half ..
+    /// 4·half + 3`, the box's minimum (`side` 0) or maximum (`side` 1) along `axis`, in the
+    /// BVH's normalised frame. An empty slot has the empty box `[+∞, −∞]`.
+    pub planes: [[Vec4; 2]; 6],
+    /// obvhs's per-child metadata byte (see `CwBvhNode::child_meta`): an inner child's slot
+    /// (`24 + slot`), or a leaf's first primitive (low 5 bits) and primitive count (unary,
+    /// high 3 bits); 0 for an empty slot.
+    pub child_meta: [u8; 8],
+    /// Index of the first inner child in [`WideBvh::nodes`].
+    pub child_base_idx: u32,
+    /// Index of the first primitive of the leaf children (into the leaf-ordered primitives).
+    pub primitive_base_idx: u32,
+    /// Bit `slot` set when that child slot is an inner node.
+    pub imask: u8,
+    /// Bit `c` set when child `c` is an inner node (the same children as `imask`, indexed
+    /// by array position).
+    pub inner: u8,
+    /// Per child: the index of an inner child's node, or a leaf's first primitive.
+    pub child: [u32; 8],
+    /// Per child: a leaf's primitive count (0 for inner children and empty slots).
+    pub count: [u8; 8],
+}
+
+/// The decoded tree; `nodes[0]` is the root.
+pub struct WideBvh {
+    /// Nodes in obvhs's order (children of a node are contiguous from `child_base_idx`).
+    pub nodes: Vec<WideNode>,
+    /// Traversal stack entries [`WideBvh::any_hit`] can need: `7·depth + 1` (a visited
+    /// node leaves at most 7 siblings behind per level).
+    stack_need: usize,
+}
+
+/// Traversal stack held on the call stack; deeper trees get one on the heap.
+const STACK: usize = 128;
+
+/// A ray prepared for slab tests: origin, reciprocal direction and which side of each
+/// slab it enters first.
+pub struct SlabRay {
+    origin: [Vec4; 3],
+    inv_dir: [Vec4; 3],
+    near: [usize; 3],
+    /// Octant code obvhs's traversal orders children with.
+    oct_inv4: u32,
+}
+
+impl SlabRay {
+    /// Prepare `origin + t·dir` (normalised frame). Zero direction components get obvhs's
+    /// `±1/ε` reciprocal rather than ∞, so a slab test never computes `0·∞`.
+    #[inline(always)]
+    pub fn new(origin: Vec3A, dir: Vec3A) -> SlabRay {
+        let inv = |x: f32| if x.abs() <= f32::EPSILON { x.signum() / f32::EPSILON } else { 1.0 / x };
+        let inv_dir = [inv(dir.x), inv(dir.y), inv(dir.z)];
+        SlabRay {
+            origin: [Vec4::splat(origin.x), Vec4::splat(origin.y), Vec4::splat(origin.z)],
+            inv_dir: inv_dir.map(Vec4::splat),
+            near: [0, 1, 2].map(|a| 2 * a + (inv_dir[a] < 0.0) as usize),
+            oct_inv4: (if dir.x < 0.0 { 0 } else { 0x0404_0404 })
+                | (if dir.y < 0.0 { 0 } else { 0x0202_0202 })
+                | (if dir.z < 0.0 { 0 } else { 0x0101_0101 }),
+        }
+    }
+
+    /// A fresh traversal state for this ray, starting at the root.
+    #[inline(always)]
+    pub fn traversal(&self) -> Traversal {
+        Traversal { oct_inv4: self.oct_inv4, ..Traversal::default() }
+    }
+}
+
+impl WideBvh {
+    /// Decode an obvhs CWBVH (same tree, same leaf order).
+    pub fn from_cwbvh(nodes: &[CwBvhNode]) -> WideBvh {
+        let nodes: Vec<WideNode> = nodes.iter().map(decode).collect();
+        // Depth by a walk from the root; parents precede children in obvhs's order, but
+        // the walk does not rely on it.
+        let (mut depth, mut todo) = (0usize, vec![(0u32, 1usize)]);
+        while let Some((i, d)) = todo.pop() {
+            depth = depth.max(d);
+            let n = &nodes[i as usize];
+            todo.extend((0..8).filter(|c| n.inner >> c & 1 == 1).map(|c| (n.child[c], d + 1)));
+        }
+        WideBvh { stack_need: 7 * depth + 1, nodes }
+    }
+}
+
+/// `p + extent·q` rounded down (`up == false`) or up, so the float box contains the
+/// quantised one.
+fn plane(p: f32, extent: f32, q: u8, up: bool) -> f32 {
+    let exact = p as f64 + extent as f64 * q as f64;
+    let v = exact as f32;
+    match (up, (v as f64).partial_cmp(&exact)) {
+        (false, Some(std::cmp::Ordering::Greater)) => v.next_down(),
+        (true, Some(std::cmp::Ordering::Less)) => v.next_up(),
+        _ => v,
+    }
+}
+
+fn decode(n: &CwBvhNode) -> WideNode {
+    let extent = n.e.map(|e| f32::from_bits((e as u32) << 23));
+    let q = [[n.child_min_x, n.child_max_x], [n.child_min_y, n.child_max_y], [n.child_min_z, n.child_max_z]];
+    let mut planes = [[Vec4::ZERO; 2]; 6];
+    for axis in 0..3 {
+        for side in 0..2 {
+            let mut v = [0.0f32; 8];
+            for (c, v) in v.iter_mut().enumerate() {
+                *v = if n.child_meta[c] == 0 {
+                    [f32::INFINITY, f32::NEG_INFINITY][side]
+                } else {
+                    plane(n.p[axis], extent[axis], q[axis][side][c], side == 1)
+                };
+            }
+            planes[2 * axis + side] = [Vec4::from_slice(&v[..4]), Vec4::from_slice(&v[4..])];
+        }
+    }
+    let (mut inner, mut child, mut count) = (0u8, [0u32; 8], [0u8; 8]);
+    for (c, &meta) in n.child_meta.iter().enumerate() {
+        if meta & 0x18 == 0x18 && meta >> 5 == 1 {
+            let slot = (meta & 7) as u32;
+            inner |= 1 << c;
+            child[c] = n.child_base_idx + (n.imask as u32 & ((1 << slot) - 1)).count_ones();
+        } else if meta != 0 {
+            child[c] = n.primitive_base_idx + (meta & 0x1f) as u32;
+            count[c] = (meta >> 5).count_ones() as u8;
+        }
+    }
+    WideNode {
+        planes,
+        inner,
+        child,
+        count,
+        child_meta: n.child_meta,
+        child_base_idx: n.child_base_idx,
+        primitive_base_idx: n.primitive_base_idx,
+        imask: n.imask,
+    }
+}
+
+impl WideNode {
+    /// obvhs's hit mask for the children whose boxes `ray` meets within `[tmin, tmax]`: bit
+    /// `24 + (slot ^ octant)` per inner child, and each leaf child's primitives as bits of
+    /// the low 24 (its unary count shifted to its first primitive).
+    #[inline(always)]
+    pub fn intersect(&self, ray: &SlabRay, tmin: f32, tmax: f32) -> u32 {
+        let mut hits = self.hit_children(ray, tmin, tmax);
+        let mut mask = 0u32;
+        while hits != 0 {
+            let meta = self.child_meta[hits.trailing_zeros() as usize] as u32;
+            hits &= hits - 1;
+            // Branch-free: an inner child's byte is `001·(24 + slot)`, so its count bits are
+            // 1 and its bit index is `24 + (slot ^ octant)`; a leaf's byte is its count and
+            // first primitive as they stand.
+            let inner = 0u32.wrapping_sub(((meta & (meta << 1)) >> 4) & 1);
+            mask |= (meta >> 5) << ((meta ^ (ray.oct_inv4 & 7 & inner)) & 0x1f);
+        }
+        mask
+    }
+
+    /// Bit `c` set when `ray` meets child `c`'s box within `[tmin, tmax]`.
+    #[inline(always)]
+    pub fn hit_children(&self, ray: &SlabRay, tmin: f32, tmax: f32) -> u32 {
+        let mut hits = 0u32;
+        for half in 0..2 {
+            let mut t0 = Vec4::splat(tmin);
+            let mut t1 = Vec4::splat(tmax);
+            for axis in 0..3 {
+                let near = self.planes[ray.near[axis]][half];
+                let far = self.planes[ray.near[axis] ^ 1][half];
+                t0 = t0.max((near - ray.origin[axis]) * ray.inv_dir[axis]);
+                t1 = t1.min((far - ray.origin[axis]) * ray.inv_dir[axis]);
+            }
+            hits |= (t0.cmple(t1).bitmask()) << (4 * half);
+        }
+        hits
+    }
+}
+
+impl WideNode {
+    /// [`WideNode::hit_children`] for `t ∈ [0, ∞)`, all 8 children in one 8-lane test:
+    /// the same operations in the same order, so the same answer.
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[inline]
+    pub unsafe fn hit_children_avx(&self, ray: &SlabRay) -> u32 {
+        use std::arch::x86_64::*;
+        // `planes[k]` is two `Vec4`s: 8 floats, 32-byte aligned (the node is 64-aligned and
+        // each row is 32 bytes).
+        let row = |k: usize| unsafe { _mm256_load_ps(self.planes[k].as_ptr() as *const f32) };
+        let mut t0 = _mm256_setzero_ps();
+        let mut t1 = _mm256_set1_ps(f32::INFINITY);
+        for axis in 0..3 {
+            let o = _mm256_set1_ps(ray.origin[axis].x);
+            let inv = _mm256_set1_ps(ray.inv_dir[axis].x);
+            t0 = _mm256_max_ps(t0, _mm256_mul_ps(_mm256_sub_ps(row(ray.near[axis]), o), inv));
+            t1 = _mm256_min_ps(t1, _mm256_mul_ps(_mm256_sub_ps(row(ray.near[axis] ^ 1), o), inv));
+        }
+        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32
+    }
+}
+
+impl WideBvh {
+    /// True when `hit(primitive)` holds for a primitive in a leaf of the children `test`
+    /// reports (a [`WideNode::hit_children`] mask): an any-hit query that stops at the
+    /// first hit, in no particular order (which does not matter for a yes/no answer).
+    #[inline(always)]
+    pub fn any_hit(&self, test: impl Fn(&WideNode) -> u32, hit: impl FnMut(usize) -> bool) -> bool {
+        if self.stack_need <= STACK {
+            self.any_hit_in(&mut [0u32; STACK], test, hit)
+        } else {
+            self.any_hit_in(&mut vec![0u32; self.stack_need], test, hit)
+        }
+    }
+
+    /// [`WideBvh::any_hit`] with a given stack of at least `stack_need` entries.
+    #[inline(always)]
+    fn any_hit_in(&self, stack: &mut [u32], test: impl Fn(&WideNode) -> u32, mut hit: impl FnMut(usize) -> bool) -> bool {
+        let mut top = 0usize;
+        let mut node = 0u32;
+        loop {
+            let n = &self.nodes[node as usize];
+            let hits = test(n);
+            let mut leaves = hits & !(n.inner as u32);
+            while leaves != 0 {
+                let c = leaves.trailing_zeros() as usize;
+                leaves &= leaves - 1;
+                let first = n.child[c] as usize;
+                for id in first..first + n.count[c] as usize {
+                    if hit(id) {
+                        return true;
+                    }
+                }
+            }
+            let mut inner = hits & n.inner as u32;
+            while inner != 0 {
+                let c = inner.trailing_zeros() as usize;
+                inner &= inner - 1;
+                stack[top] = n.child[c];
+                top += 1;
+            }
+            if top == 0 {
+                return false;
+            }
+            top -= 1;
+            node = stack[top];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decoded_planes_contain_the_quantised_box() {
+        // Corners at awkward magnitudes and exponents where p + extent·q rounds.
+        for &p in &[-1024.0f32, -3.3, -1e-3, 0.0, 0.1, 7.77, 1000.123] {
+            for e in [100u8, 115, 120, 127, 130] {
+                let extent = f32::from_bits((e as u32) << 23);
+                for q in [0u8, 1, 77, 128, 254, 255] {
+                    let exact = p as f64 + extent as f64 * q as f64;
+                    assert!((plane(p, extent, q, false) as f64) <= exact, "{p} {e} {q}");
+                    assert!((plane(p, extent, q, true) as f64) >= exact, "{p} {e} {q}");
+                    assert!(plane(p, extent, q, true) <= plane(p, extent, q, false).next_up().next_up());
+                }
+            }
+        }
+    }
+}
