@@ -1,7 +1,7 @@
 //! Components: the plain data that lives in the [`hecs::World`].
 //!
 //! Entities come in five kinds, told apart by their components:
-//! - a **frame** of the VEM: [`EnvFrame`] (+ [`FrameDistribution`] once sampled);
+//! - a **frame** of the VEM: [`EnvFrame`];
 //! - a **sample** drawn from a frame: [`Sample`] (+ [`ClusterId`] once clustered);
 //! - a **cluster** of samples: [`Cluster`];
 //! - a **light** made from samples: [`Light`], [`Lifetime`], optionally [`RadianceTrack`],
@@ -11,7 +11,7 @@
 //! hecs iterates entities in arbitrary order, so every kind that is summed or written
 //! carries a stable integer id; systems sort by it before any float reduction.
 
-use crate::envmap::{Distribution2D, EnvMap};
+use crate::envmap::EnvMap;
 use crate::geometry::Mesh;
 use glam::Vec3;
 use std::sync::Arc;
@@ -24,10 +24,6 @@ pub struct EnvFrame {
     /// The lat-long radiance of this frame.
     pub map: Arc<EnvMap>,
 }
-
-/// The importance-sampling distribution of a frame (DESIGN §3).
-#[derive(Clone, Debug)]
-pub struct FrameDistribution(pub Arc<Distribution2D>);
 
 /// One importance sample of one frame: a candidate virtual directional light (paper §3.1).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -18,7 +18,7 @@
 
 use super::XiPattern;
 use crate::color::luminance;
-use crate::components::{EnvFrame, FrameDistribution, Sample};
+use crate::components::{EnvFrame, Sample};
 use crate::envmap::{Distribution2D, EnvMap};
 use crate::resources::Resources;
 use crate::rng::{hash_key, radical_inverse, stream, uniform_f64, unit_from_hash};
@@ -28,8 +28,8 @@ use hecs::World;
 use rayon::prelude::*;
 use std::sync::Arc;
 
-/// Importance-samples every frame; spawns [`Sample`]s and attaches each frame's
-/// [`FrameDistribution`].
+/// Importance-samples every frame and spawns its [`Sample`]s; each frame's distribution is
+/// built, drawn from and dropped here.
 pub struct SampleImportance {
     /// Samples per frame, N.
     pub samples: u32,
@@ -120,22 +120,22 @@ impl System for SampleImportance {
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
-        let mut frames: Vec<(hecs::Entity, u32, Arc<EnvMap>)> =
-            world.query::<(hecs::Entity, &EnvFrame)>().iter().map(|(e, f)| (e, f.index, f.map.clone())).collect();
-        frames.sort_by_key(|f| f.1);
-        let drawn: Vec<(Arc<Distribution2D>, Vec<Sample>)> = frames
+        let mut frames: Vec<(u32, Arc<EnvMap>)> = world.query::<&EnvFrame>().iter().map(|f| (f.index, f.map.clone())).collect();
+        frames.sort_by_key(|f| f.0);
+        // A frame's distribution (≈ 1.3× the frame's own bytes in f64) lives only while
+        // its samples are drawn: nothing after sampling reads it, and holding one per
+        // frame dominated peak memory on long sequences.
+        let drawn: Vec<(bool, Vec<Sample>)> = frames
             .par_iter()
-            .map(|(_, t, map)| {
-                let dist = Arc::new(Distribution2D::new(map));
-                let samples = draw_frame(map, &dist, *t, self.samples, self.xi, self.seed, self.same_every_frame);
-                (dist, samples)
+            .map(|(t, map)| {
+                let dist = Distribution2D::new(map);
+                (dist.is_black(), draw_frame(map, &dist, *t, self.samples, self.xi, self.seed, self.same_every_frame))
             })
             .collect();
         let mut black = 0u32;
-        for ((entity, _, _), (dist, samples)) in frames.iter().zip(drawn) {
-            black += dist.is_black() as u32;
+        for (is_black, samples) in drawn {
+            black += is_black as u32;
             res.stats.samples += samples.len() as u64;
-            world.insert_one(*entity, FrameDistribution(dist)).expect("frame entity exists");
             world.spawn_batch(samples.into_iter().map(|s| (s,)));
         }
         res.reports.insert(self.name().into(), serde_json::json!({ "samples": res.stats.samples, "black_frames": black }));
