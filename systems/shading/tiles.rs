@@ -148,22 +148,34 @@ fn shade_tile(
         // A tile's rays towards one light form a parallel bundle: when it misses every mesh,
         // none of them is occluded (an exact cull, see `Accel::beam_clear`).
         let accel = accel.filter(|a| mask.is_some() || points.is_empty() || !a.beam_clear(lo, hi, *dir));
-        for (k, &(_, origin, normal)) in points.iter().enumerate() {
-            let cos = normal.dot(*dir);
-            if cos <= 0.0 {
-                continue;
-            }
-            match (accel, mask) {
-                (Some(_), Some(m)) if !VisibilityCache::bit(m, pixel_index[k]) => continue,
-                (Some(a), None) => {
-                    rays += 1;
-                    if a.occluded(origin, *dir) {
-                        continue;
+        // One loop per case, so the common ones (a mask, or nothing to test) run without
+        // a branch on the case per pixel; each adds the same terms in the same order.
+        let lit = points.iter().map(|p| p.2.dot(*dir)).zip(pixel_index.iter()).zip(irradiance.iter_mut());
+        match (accel, mask) {
+            (Some(_), Some(m)) => {
+                for ((cos, &px), e) in lit {
+                    if cos > 0.0 && VisibilityCache::bit(m, px) {
+                        *e += *radiance * cos;
                     }
                 }
-                _ => {}
             }
-            irradiance[k] += *radiance * cos;
+            (Some(a), None) => {
+                for (((cos, _), e), &(_, origin, _)) in lit.zip(&points) {
+                    if cos > 0.0 {
+                        rays += 1;
+                        if !a.occluded(origin, *dir) {
+                            *e += *radiance * cos;
+                        }
+                    }
+                }
+            }
+            (None, _) => {
+                for ((cos, _), e) in lit {
+                    if cos > 0.0 {
+                        *e += *radiance * cos;
+                    }
+                }
+            }
         }
     }
     for (k, &(p, _, _)) in points.iter().enumerate() {
