@@ -1,4 +1,4 @@
-//! Ray-tracing benchmark: primary and shadow rays per second through `Accel` (obvhs CWBVH)
+//! Ray-tracing benchmark: primary and shadow rays per second through `Accel` (our traversal of an obvhs-built BVH)
 //! on the bundled church scene and on a generated ≥ 1 M-triangle mesh, with 1 and 2
 //! threads, beside Embree on the same triangles and rays when the Python package `embreex`
 //! is installed (`pip install embreex numpy`; `benches/embree_rays.py` is the measuring
@@ -125,7 +125,7 @@ fn main() {
         })
         .collect();
     let embree = std::process::Command::new("python3").args(["-c", "import embreex, numpy"]).status().is_ok_and(|s| s.success());
-    println!("| scene | triangles | BVH build ms | rays | count | obvhs 1 thread M/s | obvhs 2 threads M/s | Embree 1 thread M/s | obvhs/Embree (1 thread) |");
+    println!("| scene | triangles | BVH build ms | rays | count | ours 1 thread M/s | ours 2 threads M/s | Embree 1 thread M/s | ours/Embree (1 thread) |");
     println!("|---|---:|---:|---|---:|---:|---:|---:|---:|");
     for (name, mesh, cam) in cases {
         let t0 = Instant::now();

@@ -18,7 +18,7 @@ impl System for BuildBvh {
     }
 
     fn params(&self) -> String {
-        "builder=obvhs CWBVH medium_build".into()
+        "builder=obvhs CWBVH slow_build (splits large triangles), decoded to float boxes".into()
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
@@ -26,7 +26,8 @@ impl System for BuildBvh {
             world.query::<&MeshInstance>().iter().map(|m| (m.index, m.mesh.clone())).collect();
         meshes.sort_by_key(|m| m.0);
         res.accel = Accel::build(meshes.iter().map(|m| m.1.as_ref()));
-        res.stats.triangles = res.accel.as_ref().map_or(0, |a| a.triangles.len() as u64);
+        // The scene's triangles, not the BVH's references (a split triangle has several).
+        res.stats.triangles = if res.accel.is_some() { meshes.iter().map(|m| m.1.len() as u64).sum() } else { 0 };
         Ok(())
     }
 }
