@@ -45,6 +45,8 @@ pub struct Accel {
     pub scene_radius: f32,
     /// World-space bounding box `(min, max)` of each mesh, for [`Accel::beam_clear`].
     pub mesh_boxes: Vec<(Vec3A, Vec3A)>,
+    /// The CPU runs the x86-64-v3 (AVX2) traversal; asked once at build.
+    pub v3: bool,
 }
 
 /// A closest hit.
@@ -100,6 +102,7 @@ impl Accel {
             scene_radius,
             mesh_boxes,
             bvh: WideBvh::from_cwbvh(&bvh.nodes),
+            v3: x86_64_v3(),
         })
     }
 
@@ -133,7 +136,7 @@ impl Accel {
     #[inline]
     pub fn occluded_local(&self, origin: Vec3A, dir: Vec3A) -> bool {
         #[cfg(target_arch = "x86_64")]
-        if x86_64_v3() {
+        if self.v3 {
             // SAFETY: the CPU has the features the function is compiled for (checked above).
             return unsafe { self.occluded_v3(origin, dir) };
         }
@@ -239,12 +242,15 @@ impl EdgeTriangle {
     }
 }
 
-/// True when the CPU runs x86-64-v3 code (checked once; std caches the answer).
-#[cfg(target_arch = "x86_64")]
-#[inline]
+/// True when the CPU runs x86-64-v3 code.
 fn x86_64_v3() -> bool {
-    use std::arch::is_x86_feature_detected as has;
-    has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") && has!("lzcnt") && has!("popcnt")
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::is_x86_feature_detected as has;
+        has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") && has!("lzcnt") && has!("popcnt")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
 }
 
 /// Relative slack of the barycentric inside test (see [`intersect`]).
