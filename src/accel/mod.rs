@@ -1,8 +1,8 @@
 //! Ray casting against the scene's triangles through a BVH that `obvhs` builds (8-wide,
 //! compressed; its slow builder, which splits large triangles first) and that [`wide`]
 //! decodes to float boxes for the CPU. Shadow rays run our own any-hit loop ([`wide`]),
-//! with an 8-lane AVX node test where the CPU has it; closest hits run obvhs's traversal
-//! loop with our node test.
+//! with an 8-lane AVX node test where the CPU has it and a leaf's triangles tested 4 at a
+//! time; closest hits run obvhs's traversal loop with our node test.
 //!
 //! The triangles are stored in the BVH's leaf order, so a leaf's primitive id indexes them
 //! directly (a split triangle appears once per leaf that holds a part of it).
@@ -93,15 +93,17 @@ impl Accel {
         }
         let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(&tris, BvhBuildParams::slow_build(), &mut Duration::default());
         let order: Vec<usize> = bvh.primitive_indices.iter().map(|&i| i as usize).collect();
+        let triangles: Vec<EdgeTriangle> = order.iter().map(|&i| EdgeTriangle::new(&tris[i])).collect();
+        let wide = WideBvh::from_cwbvh(&bvh.nodes, &triangles);
         Some(Accel {
-            triangles: order.iter().map(|&i| EdgeTriangle::new(&tris[i])).collect(),
+            triangles,
             albedo: order.iter().map(|&i| albedo[i]).collect(),
             normals: order.iter().map(|&i| normals[i]).collect(),
             centre,
             scale,
             scene_radius,
             mesh_boxes,
-            bvh: WideBvh::from_cwbvh(&bvh.nodes),
+            bvh: wide,
             v3: x86_64_v3(),
         })
     }
@@ -151,7 +153,7 @@ impl Accel {
         let slab = SlabRay::new(origin, dir);
         // SAFETY: this function only runs on CPUs with AVX (see `x86_64_v3`).
         let test = |n: &WideNode| unsafe { n.hit_children_avx(&slab) };
-        self.bvh.any_hit(test, |id| intersect(&self.triangles[id], origin, dir, f32::INFINITY) < f32::INFINITY)
+        self.bvh.any_hit(&slab, test)
     }
 
     /// [`Accel::occluded_local`] for any CPU.
@@ -159,7 +161,7 @@ impl Accel {
     pub fn occluded_portable(&self, origin: Vec3A, dir: Vec3A) -> bool {
         let slab = SlabRay::new(origin, dir);
         let test = |n: &WideNode| n.hit_children(&slab, 0.0, f32::INFINITY);
-        self.bvh.any_hit(test, |id| intersect(&self.triangles[id], origin, dir, f32::INFINITY) < f32::INFINITY)
+        self.bvh.any_hit(&slab, test)
     }
 
     /// True when no ray `o + t·dir` with `o` in the box `[lo, hi]` and `t ≥ 0` can reach any
@@ -389,7 +391,9 @@ mod tests {
                     todo.push((n.child[c], chain));
                     continue;
                 }
-                for id in n.child[c] as usize..n.child[c] as usize + n.count[c] as usize {
+                let pack = &a.bvh.packs[n.child[c] as usize];
+                assert_eq!(pack.count, n.count[c] as u32);
+                for id in pack.first as usize..(pack.first + pack.count) as usize {
                     let t = a.triangles[id];
                     let vs = [t.v0, t.v0 + t.e1, t.v0 + t.e2];
                     let (lo, hi) = (vs[0].min(vs[1]).min(vs[2]), vs[0].max(vs[1]).max(vs[2]));

@@ -1,14 +1,18 @@
-//! obvhs's 8-wide BVH with its child boxes decoded to `f32`, traversed by obvhs's own
-//! [`obvhs::traverse!`] loop with a node test of ours.
+//! obvhs's 8-wide BVH with its child boxes decoded to `f32`: an any-hit loop of ours for
+//! shadow rays ([`WideBvh::any_hit`]), and a node test ([`WideNode::intersect`]) that
+//! obvhs's own [`obvhs::traverse!`] loop runs for closest hits.
 //!
 //! A `CwBvhNode` stores each child box as 8-bit offsets from the node's corner, so every
 //! node visit converts 48 bytes to floats one lane at a time before any slab test; on a
 //! million-triangle mesh that decoding is most of a shadow ray's cost. [`WideBvh`] keeps the
 //! same tree, child order and leaf encoding (so obvhs's traversal loop and its octant-ordered
-//! child selection run unchanged) but stores the boxes as floats, rounded outwards so each
-//! contains its quantised box, in a layout two 4-lane slab tests read directly. It costs
-//! 256 bytes per node instead of 80.
+//! child selection run unchanged on it) but stores the boxes as floats, rounded outwards so each
+//! contains its quantised box, in a layout two 4-lane slab tests (or one 8-lane AVX test)
+//! read directly. Each leaf's triangles are also kept as a [`TrianglePack`], lane by lane,
+//! so an any-hit ray tests a whole leaf at once. It costs 256 bytes per node instead of 80,
+//! plus 160 bytes per leaf.
 
+use super::{EdgeTriangle, EDGE_EPSILON};
 use glam::{Vec3A, Vec4};
 use obvhs::cwbvh::node::CwBvhNode;
 use obvhs::cwbvh::Traversal;
@@ -34,16 +38,32 @@ pub struct WideNode {
     /// Bit `c` set when child `c` is an inner node (the same children as `imask`, indexed
     /// by array position).
     pub inner: u8,
-    /// Per child: the index of an inner child's node, or a leaf's first primitive.
+    /// Per child: the index of an inner child's node, or of a leaf's [`TrianglePack`].
     pub child: [u32; 8],
     /// Per child: a leaf's primitive count (0 for inner children and empty slots).
     pub count: [u8; 8],
+}
+
+/// The triangles of one leaf (at most 3), lane by lane, for a 4-wide any-hit test.
+#[derive(Clone, Copy)]
+#[repr(C, align(16))]
+pub struct TrianglePack {
+    /// `lanes[0]` the first corners, `lanes[1]` and `lanes[2]` the edges `v1 − v0` and
+    /// `v2 − v0`, each by axis; lane `k` is primitive `first + k`, unused lanes are
+    /// degenerate (zero edges), which the test never hits.
+    pub lanes: [[Vec4; 3]; 3],
+    /// The leaf's first primitive (leaf order).
+    pub first: u32,
+    /// The leaf's primitive count.
+    pub count: u32,
 }
 
 /// The decoded tree; `nodes[0]` is the root.
 pub struct WideBvh {
     /// Nodes in obvhs's order (children of a node are contiguous from `child_base_idx`).
     pub nodes: Vec<WideNode>,
+    /// One pack per leaf, in the order the leaves appear in `nodes`.
+    pub packs: Vec<TrianglePack>,
     /// Traversal stack entries [`WideBvh::any_hit`] can need: `7·depth + 1` (a visited
     /// node leaves at most 7 siblings behind per level).
     stack_need: usize,
@@ -56,6 +76,7 @@ const STACK: usize = 128;
 /// slab it enters first.
 pub struct SlabRay {
     origin: [Vec4; 3],
+    dir: [Vec4; 3],
     inv_dir: [Vec4; 3],
     near: [usize; 3],
     /// Octant code obvhs's traversal orders children with.
@@ -71,6 +92,7 @@ impl SlabRay {
         let inv_dir = [inv(dir.x), inv(dir.y), inv(dir.z)];
         SlabRay {
             origin: [Vec4::splat(origin.x), Vec4::splat(origin.y), Vec4::splat(origin.z)],
+            dir: [Vec4::splat(dir.x), Vec4::splat(dir.y), Vec4::splat(dir.z)],
             inv_dir: inv_dir.map(Vec4::splat),
             near: [0, 1, 2].map(|a| 2 * a + (inv_dir[a] < 0.0) as usize),
             oct_inv4: (if dir.x < 0.0 { 0 } else { 0x0404_0404 })
@@ -87,9 +109,16 @@ impl SlabRay {
 }
 
 impl WideBvh {
-    /// Decode an obvhs CWBVH (same tree, same leaf order).
-    pub fn from_cwbvh(nodes: &[CwBvhNode]) -> WideBvh {
-        let nodes: Vec<WideNode> = nodes.iter().map(decode).collect();
+    /// Decode an obvhs CWBVH (same tree, same leaf order) over `triangles` (leaf order).
+    pub fn from_cwbvh(nodes: &[CwBvhNode], triangles: &[EdgeTriangle]) -> WideBvh {
+        let mut nodes: Vec<WideNode> = nodes.iter().map(decode).collect();
+        let mut packs = Vec::new();
+        for n in &mut nodes {
+            for c in (0..8).filter(|&c| n.inner >> c & 1 == 0 && n.count[c] > 0) {
+                packs.push(TrianglePack::new(&triangles[n.child[c] as usize..][..n.count[c] as usize], n.child[c]));
+                n.child[c] = packs.len() as u32 - 1;
+            }
+        }
         // Depth by a walk from the root; parents precede children in obvhs's order, but
         // the walk does not rely on it.
         let (mut depth, mut todo) = (0usize, vec![(0u32, 1usize)]);
@@ -98,7 +127,7 @@ impl WideBvh {
             let n = &nodes[i as usize];
             todo.extend((0..8).filter(|c| n.inner >> c & 1 == 1).map(|c| (n.child[c], d + 1)));
         }
-        WideBvh { stack_need: 7 * depth + 1, nodes }
+        WideBvh { stack_need: 7 * depth + 1, nodes, packs }
     }
 }
 
@@ -220,11 +249,12 @@ impl WideNode {
 }
 
 impl WideBvh {
-    /// True when `hit(primitive)` holds for a primitive in a leaf of the children `test`
-    /// reports (a [`WideNode::hit_children`] mask): an any-hit query that stops at the
-    /// first hit, in no particular order (which does not matter for a yes/no answer).
+    /// True when `ray` hits a triangle in a leaf of the children `test` reports (a
+    /// [`WideNode::hit_children`] mask): an any-hit query that stops at the first hit, in no
+    /// particular order (which does not matter for a yes/no answer).
     #[inline(always)]
-    pub fn any_hit(&self, test: impl Fn(&WideNode) -> u32, hit: impl FnMut(usize) -> bool) -> bool {
+    pub fn any_hit(&self, ray: &SlabRay, test: impl Fn(&WideNode) -> u32) -> bool {
+        let hit = |pack: u32| self.packs[pack as usize].hit(ray);
         if self.stack_need <= STACK {
             self.any_hit_in(&mut [0u32; STACK], test, hit)
         } else {
@@ -234,7 +264,7 @@ impl WideBvh {
 
     /// [`WideBvh::any_hit`] with a given stack of at least `stack_need` entries.
     #[inline(always)]
-    fn any_hit_in(&self, stack: &mut [u32], test: impl Fn(&WideNode) -> u32, mut hit: impl FnMut(usize) -> bool) -> bool {
+    fn any_hit_in(&self, stack: &mut [u32], test: impl Fn(&WideNode) -> u32, hit: impl Fn(u32) -> bool) -> bool {
         let mut top = 0usize;
         let mut node = 0u32;
         loop {
@@ -244,11 +274,8 @@ impl WideBvh {
             while leaves != 0 {
                 let c = leaves.trailing_zeros() as usize;
                 leaves &= leaves - 1;
-                let first = n.child[c] as usize;
-                for id in first..first + n.count[c] as usize {
-                    if hit(id) {
-                        return true;
-                    }
+                if hit(n.child[c]) {
+                    return true;
                 }
             }
             let mut inner = hits & n.inner as u32;
@@ -267,9 +294,86 @@ impl WideBvh {
     }
 }
 
+impl TrianglePack {
+    /// Pack `tris` (1 to 4 triangles), the first of which is primitive `first`.
+    fn new(tris: &[EdgeTriangle], first: u32) -> TrianglePack {
+        let mut lanes = [[[0.0f32; 4]; 3]; 3];
+        for (k, t) in tris.iter().enumerate() {
+            for (part, v) in [t.v0, t.e1, t.e2].into_iter().enumerate() {
+                for axis in 0..3 {
+                    lanes[part][axis][k] = v[axis];
+                }
+            }
+        }
+        TrianglePack { lanes: lanes.map(|p| p.map(Vec4::from_array)), first, count: tris.len() as u32 }
+    }
+
+    /// True when `ray` (`t ∈ [0, ∞)`) hits one of the pack's triangles: the test of
+    /// [`super::intersect`] in four lanes, with every product, sum and comparison as it
+    /// computes them, so a lane answers exactly as the scalar test does.
+    #[inline(always)]
+    pub fn hit(&self, ray: &SlabRay) -> bool {
+        let cross = |a: [Vec4; 3], b: [Vec4; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+        let dot = |a: [Vec4; 3], b: [Vec4; 3]| (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2];
+        let [v0, e1, e2] = self.lanes;
+        let d = ray.dir;
+        let p = cross(d, e2);
+        let det = dot(e1, p);
+        let valid = det.cmpne(Vec4::ZERO) & det.abs().cmplt(Vec4::INFINITY);
+        let (sign, abs_det) = (det.signum(), det.abs());
+        let slack = Vec4::splat(EDGE_EPSILON) * abs_det;
+        let s = [ray.origin[0] - v0[0], ray.origin[1] - v0[1], ray.origin[2] - v0[2]];
+        let u = sign * dot(s, p);
+        let q = cross(s, e1);
+        let v = sign * dot(d, q);
+        let t = dot(e2, q) / det;
+        let outside = u.cmplt(-slack) | u.cmpgt(abs_det + slack) | v.cmplt(-slack) | (u + v).cmpgt(abs_det + slack);
+        (valid & !outside & t.cmpge(Vec4::ZERO) & t.cmple(Vec4::INFINITY)).any()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rng::{stream, uniform_f64};
+    use obvhs::triangle::Triangle;
+
+    #[test]
+    fn a_pack_answers_as_the_scalar_test_of_each_triangle() {
+        let mut rng = stream([9, 9, 9, 9]);
+        let mut r = || uniform_f64(&mut rng) as f32 * 2.0 - 1.0;
+        let (mut hits, mut misses) = (0, 0);
+        for k in 0..20000 {
+            let count = 1 + k % 3;
+            let tris: Vec<EdgeTriangle> = (0..count)
+                .map(|j| {
+                    let a = Vec3A::new(r(), r(), r());
+                    // Every 7th triangle degenerate (a sliver with a repeated corner).
+                    let b = if (k + j) % 7 == 0 { a } else { Vec3A::new(r(), r(), r()) };
+                    EdgeTriangle::new(&Triangle { v0: a, v1: b, v2: Vec3A::new(r(), r(), r()) })
+                })
+                .collect();
+            // Rays aimed at a corner, an edge midpoint or a random point, from random origins.
+            let o = Vec3A::new(r(), r(), r()) * 3.0;
+            let t0 = tris[0];
+            let aim = match k % 4 {
+                0 => t0.v0,
+                1 => t0.v0 + 0.5 * t0.e1,
+                2 => t0.v0 + 0.5 * (t0.e1 + t0.e2),
+                _ => Vec3A::new(r(), r(), r()),
+            };
+            let d = (aim - o).normalize_or(Vec3A::X);
+            let want = tris.iter().any(|t| super::super::intersect(t, o, d, f32::INFINITY) < f32::INFINITY);
+            let got = TrianglePack::new(&tris, 0).hit(&SlabRay::new(o, d));
+            assert_eq!(got, want, "case {k}");
+            if want {
+                hits += 1;
+            } else {
+                misses += 1;
+            }
+        }
+        assert!(hits > 5000 && misses > 5000, "{hits} hits, {misses} misses");
+    }
 
     #[test]
     fn decoded_planes_contain_the_quantised_box() {
