@@ -148,9 +148,14 @@ pub enum PrimaryHit {
 /// lights (`n·ω > 0`) and sees (its shadow ray escapes). With a static camera and static
 /// geometry a light's visibility does not change while it lives, so it is traced once when
 /// the light becomes active and reused for the rest of its lifetime.
+///
+/// A mask is laid out in 8×8-pixel blocks, one 64-bit word each (blocks in row-major order,
+/// pixels row-major within a block; see [`VisibilityCache::index`]), so a word's pixels are
+/// neighbours on screen: their parallel shadow rays take nearly the same path through the
+/// BVH, and the bundle cull of `cache_visibility` sees a compact footprint.
 #[derive(Clone, Debug, Default)]
 pub struct VisibilityCache {
-    /// Per light id, `⌈W·H / 64⌉` words; bit `k % 64` of word `k / 64` is pixel `k`.
+    /// Per light id, `⌈W/8⌉·⌈H/8⌉` words.
     pub masks: std::collections::HashMap<u32, Vec<u64>>,
     /// Shadow rays traced for the current frame's new lights.
     pub rays_this_frame: u64,
@@ -159,10 +164,22 @@ pub struct VisibilityCache {
 }
 
 impl VisibilityCache {
-    /// Bit `k` of a mask.
+    /// Bit `k` of a mask (`k` from [`VisibilityCache::index`]).
     #[inline]
     pub fn bit(mask: &[u64], k: usize) -> bool {
         mask[k >> 6] >> (k & 63) & 1 == 1
+    }
+
+    /// The bit of pixel `(x, y)` in an image `width` pixels wide: word `(y/8)·⌈W/8⌉ + x/8`,
+    /// bit `8·(y mod 8) + x mod 8`.
+    #[inline]
+    pub fn index(x: usize, y: usize, width: usize) -> usize {
+        ((y / 8) * width.div_ceil(8) + x / 8) * 64 + (y % 8) * 8 + x % 8
+    }
+
+    /// Words of a mask for a `width × height` image.
+    pub fn words(width: usize, height: usize) -> usize {
+        width.div_ceil(8) * height.div_ceil(8)
     }
 }
 

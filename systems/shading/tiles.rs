@@ -135,7 +135,7 @@ fn shade_tile(
                 PrimaryHit::Miss { dir } => pixels.push(env.lookup(dir)),
                 PrimaryHit::Hit { origin, normal, .. } => {
                     points.push((pixels.len(), origin, normal));
-                    pixel_index.push(y * w + x);
+                    pixel_index.push(VisibilityCache::index(x, y, w));
                     pixels.push(Vec3::ZERO);
                 }
             }

@@ -9,7 +9,8 @@
 //!
 //! Scheduled by the schedule builder when shadows are on and lights can outlive a frame
 //! (any clusterer but `PerFrame`, or lights from a file): per-frame lights would only pay
-//! for masks they use once. Memory: `⌈W·H/64⌉ · 8` bytes per live light (32 KiB at 512×512).
+//! for masks they use once. Memory: `⌈W/8⌉·⌈H/8⌉ · 8` bytes per live light (32 KiB at
+//! 512×512), in 8×8-pixel blocks of one word (see [`VisibilityCache`]).
 
 use crate::resources::{PrimaryHit, Resources, VisibilityCache};
 use crate::schedule::System;
@@ -18,7 +19,7 @@ use glam::Vec3A;
 use hecs::World;
 use rayon::prelude::*;
 
-/// Mask words per parallel work item (64 words = 4096 pixels).
+/// Mask words per parallel work item (64 words = 64 blocks of 8×8 pixels).
 const BLOCK_WORDS: usize = 64;
 
 /// Keeps one visibility mask per live light.
@@ -39,9 +40,10 @@ impl System for CacheVisibility {
         let live: std::collections::HashSet<u32> = res.active.ids.iter().copied().collect();
         cache.masks.retain(|id, _| live.contains(id));
         let new: Vec<usize> = (0..res.active.len()).filter(|&j| !cache.masks.contains_key(&res.active.ids[j])).collect();
-        let words = gbuffer.pixels.len().div_ceil(64);
-        // Work items are (new light, block of pixels), so a frame with only a few new lights
-        // still keeps every thread busy; each block fills its own words of the mask.
+        let (w, h) = (res.camera.width as usize, res.camera.height as usize);
+        let words = VisibilityCache::words(w, h);
+        // Work items are (new light, run of words), so a frame with only a few new lights
+        // still keeps every thread busy; each item fills its own words of the mask.
         let blocks = words.div_ceil(BLOCK_WORDS);
         let traced: Vec<(Vec<u64>, u64)> = (0..new.len() * blocks)
             .into_par_iter()
@@ -52,11 +54,13 @@ impl System for CacheVisibility {
                 let w1 = (w0 + BLOCK_WORDS).min(words);
                 let mut block = vec![0u64; w1 - w0];
                 let mut rays = 0;
-                for w in w0..w1 {
-                    // The word's 64 pixels: lit ones, and whether their parallel shadow rays can
-                    // reach any mesh at all (an exact cull, see `Accel::beam_clear`).
-                    let pixels = 64 * w..(64 * w + 64).min(gbuffer.pixels.len());
-                    let lit = |k: usize| match &gbuffer.pixels[k] {
+                for word in w0..w1 {
+                    // The word's 8×8 pixels (clipped at the image's edge): lit ones, and
+                    // whether their parallel shadow rays can reach any mesh at all (an exact
+                    // cull, see `Accel::beam_clear`).
+                    let (bx, by) = (8 * (word % w.div_ceil(8)), 8 * (word / w.div_ceil(8)));
+                    let pixels = (by..(by + 8).min(h)).flat_map(|y| (bx..(bx + 8).min(w)).map(move |x| (x, y)));
+                    let lit = |(x, y): (usize, usize)| match &gbuffer.pixels[y * w + x] {
                         PrimaryHit::Hit { origin, normal, .. } if normal.dot(dir) > 0.0 => Some(*origin),
                         _ => None,
                     };
@@ -68,13 +72,13 @@ impl System for CacheVisibility {
                         continue; // no lit pixel in this word
                     }
                     let clear = accel.beam_clear(lo, hi, dir);
-                    for k in pixels {
-                        let Some(origin) = lit(k) else { continue };
+                    for (x, y) in pixels {
+                        let Some(origin) = lit((x, y)) else { continue };
                         if clear || {
                             rays += 1;
                             !accel.occluded(origin, dir)
                         } {
-                            block[w - w0] |= 1 << (k & 63);
+                            block[word - w0] |= 1 << (VisibilityCache::index(x, y, w) & 63);
                         }
                     }
                 }
