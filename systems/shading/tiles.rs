@@ -125,22 +125,31 @@ fn shade_tile(
     w: usize,
     (x0, y0, x1, y1): (usize, usize, usize, usize),
 ) -> (Vec<Vec3>, u64) {
-    // The tile's surface points, gathered once so the light loop runs over a dense array.
+    // The tile's surface points, gathered once so the light loop runs over a dense array,
+    // and the 8×8-pixel blocks they fall in (the blocks of the visibility masks) with each
+    // block's bounding box of shadow-ray origins: the sub-bundles of the cull below.
     let mut points: Vec<(usize, Vec3A, Vec3A)> = Vec::new();
     let mut pixel_index: Vec<usize> = Vec::new();
+    let mut block_of: Vec<usize> = Vec::new();
+    let blocks_x = (x1 - 1) / 8 - x0 / 8 + 1;
+    let mut blocks = vec![(Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)); blocks_x * ((y1 - 1) / 8 - y0 / 8 + 1)];
     let mut pixels = Vec::with_capacity((x1 - x0) * (y1 - y0));
     for y in y0..y1 {
         for x in x0..x1 {
             match gbuffer.pixels[y * w + x] {
                 PrimaryHit::Miss { dir } => pixels.push(env.lookup(dir)),
                 PrimaryHit::Hit { origin, normal, .. } => {
+                    let b = (y / 8 - y0 / 8) * blocks_x + (x / 8 - x0 / 8);
+                    blocks[b] = (blocks[b].0.min(origin), blocks[b].1.max(origin));
                     points.push((pixels.len(), origin, normal));
                     pixel_index.push(VisibilityCache::index(x, y, w));
+                    block_of.push(b);
                     pixels.push(Vec3::ZERO);
                 }
             }
         }
     }
+    let mut clear = vec![false; blocks.len()];
     let mut irradiance = vec![Vec3::ZERO; points.len()];
     let mut rays = 0u64;
     let (lo, hi) = points.iter().fold((Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
@@ -160,12 +169,20 @@ fn shade_tile(
                 }
             }
             (Some(a), None) => {
-                for (((cos, _), e), &(_, origin, _)) in lit.zip(&points) {
+                // The same cull per 8×8 block: a block's rays that cannot reach a mesh need
+                // no tracing even when the tile's as a whole can.
+                for (c, &(lo, hi)) in clear.iter_mut().zip(&blocks) {
+                    *c = lo.x > hi.x || a.beam_clear(lo, hi, *dir);
+                }
+                for ((((cos, _), e), &(_, origin, _)), &b) in lit.zip(&points).zip(&block_of) {
                     if cos > 0.0 {
-                        rays += 1;
-                        if !a.occluded(origin, *dir) {
-                            *e += *radiance * cos;
+                        if !clear[b] {
+                            rays += 1;
+                            if a.occluded(origin, *dir) {
+                                continue;
+                            }
                         }
+                        *e += *radiance * cos;
                     }
                 }
             }
