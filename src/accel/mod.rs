@@ -1,8 +1,8 @@
 //! Ray casting against the scene's triangles through a BVH that `obvhs` builds (8-wide,
 //! compressed; its slow builder, which splits large triangles first) and that [`wide`]
-//! decodes to float boxes for the CPU. Shadow rays run our own any-hit loop ([`wide`]),
-//! with an 8-lane AVX node test where the CPU has it and a leaf's triangles tested 4 at a
-//! time; closest hits run obvhs's traversal loop with our node test.
+//! decodes to float boxes for the CPU, traversed by our own loops ([`wide`]): any-hit for
+//! shadow rays, with an 8-lane AVX node test where the CPU has it and a leaf's triangles
+//! tested 4 at a time; closest hit nearest-child first.
 //!
 //! The triangles are stored in the BVH's leaf order, so a leaf's primitive id indexes them
 //! directly (a split triangle appears once per leaf that holds a part of it).
@@ -17,11 +17,11 @@
 pub mod wide;
 
 use crate::geometry::Mesh;
-use glam::{UVec2, Vec3, Vec3A};
+use glam::{Vec3, Vec3A};
 use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 use std::time::Duration;
-use wide::{SlabRay, WideBvh, WideNode};
+use wide::{SlabRay, TrianglePack, WideBvh, WideNode};
 
 /// Radius of the scene in the BVH's normalised frame.
 pub const LOCAL_RADIUS: f32 = 1024.0;
@@ -45,8 +45,9 @@ pub struct Accel {
     pub scene_radius: f32,
     /// World-space bounding box `(min, max)` of each mesh, for [`Accel::beam_clear`].
     pub mesh_boxes: Vec<(Vec3A, Vec3A)>,
-    /// The CPU runs the x86-64-v3 (AVX2) traversal; asked once at build.
-    pub v3: bool,
+    /// The CPU runs the x86-64-v3 (AVX2) traversal; asked once at build. Private: it is
+    /// what makes calling the AVX code sound.
+    v3: bool,
 }
 
 /// A closest hit.
@@ -112,19 +113,18 @@ impl Accel {
     #[inline]
     pub fn intersect(&self, origin: Vec3A, dir: Vec3A) -> Option<Hit> {
         let o = self.to_local(origin);
-        let slab = SlabRay::new(o, dir);
-        let mut state = slab.traversal();
-        let mut node: &WideNode;
-        let (mut tmax, mut hit) = (f32::INFINITY, None);
-        obvhs::traverse!(self.bvh, node, state, node.intersect(&slab, 0.0, tmax), {
-            let id = state.primitive_id as usize;
-            let t = intersect(&self.triangles[id], o, dir, tmax);
-            if t < tmax {
-                tmax = t;
-                hit = Some(id);
+        let nearest = |pack: &TrianglePack, tmax: f32| {
+            let mut best = None;
+            let mut tmax = tmax;
+            for id in pack.first as usize..(pack.first + pack.count) as usize {
+                let t = intersect(&self.triangles[id], o, dir, tmax);
+                if t < tmax {
+                    (tmax, best) = (t, Some((t, id)));
+                }
             }
-        });
-        hit.map(|triangle| Hit { t: tmax / self.scale, triangle })
+            best
+        };
+        self.bvh.closest_hit(&SlabRay::new(o, dir), nearest).map(|(t, triangle)| Hit { t: t / self.scale, triangle })
     }
 
     /// True when anything lies along `origin + t·dir`, `t ≥ 0` (any-hit, early out).
@@ -160,7 +160,7 @@ impl Accel {
     #[inline(always)]
     pub fn occluded_portable(&self, origin: Vec3A, dir: Vec3A) -> bool {
         let slab = SlabRay::new(origin, dir);
-        let test = |n: &WideNode| n.hit_children(&slab, 0.0, f32::INFINITY);
+        let test = |n: &WideNode| n.hit_children(&slab, f32::INFINITY);
         self.bvh.any_hit(&slab, test)
     }
 
@@ -202,7 +202,8 @@ impl Accel {
         (p - self.centre) * self.scale
     }
 
-    /// The corners of a triangle (leaf order) in world units.
+    /// The corners of a triangle (leaf order) in world units (`v1`, `v2` rebuilt as `v0 + e`,
+    /// which can differ from the mesh's corners by an ulp of the normalised frame).
     #[inline]
     pub fn world_vertices(&self, triangle: usize) -> [Vec3A; 3] {
         let t = &self.triangles[triangle];
@@ -268,30 +269,44 @@ pub const EDGE_EPSILON: f32 = 1e-6;
 /// `±det`), so a miss costs no division; most triangles a ray is tested against are misses.
 #[inline(always)]
 pub fn intersect(tri: &EdgeTriangle, o: Vec3A, d: Vec3A, tmax: f32) -> f32 {
-    let (e1, e2) = (tri.e1, tri.e2);
-    let p = d.cross(e2);
-    let det = e1.dot(p);
+    let (e1, e2, d) = (tri.e1.to_array(), tri.e2.to_array(), d.to_array());
+    let p = cross3(d, e2);
+    let det = dot3(e1, p);
     if det == 0.0 || !det.is_finite() {
         return f32::INFINITY;
     }
     let (sign, abs_det) = (det.signum(), det.abs());
     let slack = EDGE_EPSILON * abs_det;
-    let s = o - tri.v0;
-    let u = sign * s.dot(p);
+    let s = (o - tri.v0).to_array();
+    let u = sign * dot3(s, p);
     if u < -slack || u > abs_det + slack {
         return f32::INFINITY;
     }
-    let q = s.cross(e1);
-    let v = sign * d.dot(q);
+    let q = cross3(s, e1);
+    let v = sign * dot3(d, q);
     if v < -slack || u + v > abs_det + slack {
         return f32::INFINITY;
     }
-    let t = e2.dot(q) / det;
+    let t = dot3(e2, q) / det;
     if t >= 0.0 && t <= tmax {
         t
     } else {
         f32::INFINITY
     }
+}
+
+/// `a × b` by components, for `f32` or 4 lanes of them alike: one formula, so the scalar
+/// and the 4-lane triangle tests round identically (glam's own `cross` fuses to an FMA when
+/// built for a CPU with one).
+#[inline(always)]
+pub fn cross3<T: Copy + std::ops::Mul<Output = T> + std::ops::Sub<Output = T>>(a: [T; 3], b: [T; 3]) -> [T; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// `a · b` summed as `(x + y) + z`, for `f32` or 4 lanes alike (see [`cross3`]).
+#[inline(always)]
+pub fn dot3<T: Copy + std::ops::Mul<Output = T> + std::ops::Add<Output = T>>(a: [T; 3], b: [T; 3]) -> T {
+    (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2]
 }
 
 #[cfg(test)]
@@ -317,11 +332,13 @@ mod tests {
         m
     }
 
-    /// Rays from inside and outside the soup, some along the axes (zero direction terms).
-    fn rays() -> Vec<(Vec3A, Vec3A)> {
+    /// Rays from inside and outside the soup, some along the axes (zero direction terms),
+    /// and axis-parallel rays whose origin shares a coordinate with a triangle's corner: they
+    /// run exactly along the face planes of the boxes around it.
+    fn rays(mesh: &Mesh) -> Vec<(Vec3A, Vec3A)> {
         let mut rng = stream([7, 4, 5, 6]);
         let mut r = || uniform_f64(&mut rng) as f32 * 2.0 - 1.0;
-        (0..4000)
+        let mut rays: Vec<(Vec3A, Vec3A)> = (0..4000)
             .map(|k| {
                 let o = Vec3A::new(r(), r(), r()) * if k % 2 == 0 { 6.0 } else { 12.0 };
                 let d = match k % 8 {
@@ -332,7 +349,13 @@ mod tests {
                 };
                 (o, d.normalize_or(Vec3A::Z))
             })
-            .collect()
+            .collect();
+        for (k, t) in mesh.triangles.iter().enumerate().step_by(3) {
+            let v = Vec3A::from(t[k % 3]);
+            rays.push((Vec3A::new(v.x, -20.0, v.z), Vec3A::Y));
+            rays.push((Vec3A::new(20.0, v.y, v.z), -Vec3A::X));
+        }
+        rays
     }
 
     /// Closest and any hit by testing every triangle, in the BVH's frame.
@@ -351,7 +374,7 @@ mod tests {
         let mesh = soup();
         let a = Accel::build([&mesh]).unwrap();
         let (mut hits, mut occluded) = (0, 0);
-        for (o, d) in rays() {
+        for (o, d) in rays(&mesh) {
             let want = brute(&a, o, d);
             assert_eq!(a.occluded(o, d), want.is_some(), "any hit of {o} {d}");
             occluded += want.is_some() as usize;
@@ -365,7 +388,7 @@ mod tests {
             hits += got.is_some() as usize;
         }
         // Both answers occur often, or the comparison would prove little.
-        assert!(occluded > 1000 && occluded < 3000 && hits == occluded, "{occluded} occluded, {hits} hits");
+        assert!(occluded > 1500 && occluded < 4000 && hits == occluded, "{occluded} occluded, {hits} hits");
     }
 
     #[test]
@@ -383,7 +406,7 @@ mod tests {
         let mut todo: Vec<(u32, Vec<(Vec3A, Vec3A)>)> = vec![(0, Vec::new())];
         while let Some((i, above)) = todo.pop() {
             let n = &a.bvh.nodes[i as usize];
-            for c in (0..8).filter(|&c| n.child_meta[c] != 0) {
+            for c in (0..8).filter(|&c| n.inner >> c & 1 == 1 || n.count[c] > 0) {
                 let lane = |k: usize| n.planes[k][c / 4][c % 4];
                 let mut chain = above.clone();
                 chain.push((Vec3A::new(lane(0), lane(2), lane(4)), Vec3A::new(lane(1), lane(3), lane(5))));
@@ -415,7 +438,7 @@ mod tests {
         }
         let mesh = soup();
         let a = Accel::build([&mesh]).unwrap();
-        for (o, d) in rays() {
+        for (o, d) in rays(&mesh) {
             let o = a.to_local(o);
             // SAFETY: checked above.
             assert_eq!(unsafe { a.occluded_v3(o, d) }, a.occluded_portable(o, d));

@@ -1,23 +1,22 @@
-//! obvhs's 8-wide BVH with its child boxes decoded to `f32`: an any-hit loop of ours for
-//! shadow rays ([`WideBvh::any_hit`]), and a node test ([`WideNode::intersect`]) that
-//! obvhs's own [`obvhs::traverse!`] loop runs for closest hits.
+//! obvhs's 8-wide BVH with its child boxes decoded to `f32`, and our traversal of it: an
+//! any-hit loop for shadow rays ([`WideBvh::any_hit`]) and a closest-hit loop
+//! ([`WideBvh::closest_hit`]).
 //!
 //! A `CwBvhNode` stores each child box as 8-bit offsets from the node's corner, so every
 //! node visit converts 48 bytes to floats one lane at a time before any slab test; on a
-//! million-triangle mesh that decoding is most of a shadow ray's cost. [`WideBvh`] keeps the
-//! same tree, child order and leaf encoding (so obvhs's traversal loop and its octant-ordered
-//! child selection run unchanged on it) but stores the boxes as floats, rounded outwards so each
-//! contains its quantised box, in a layout two 4-lane slab tests (or one 8-lane AVX test)
-//! read directly. Each leaf's triangles are also kept as a [`TrianglePack`], lane by lane,
-//! so an any-hit ray tests a whole leaf at once. It costs 256 bytes per node instead of 80,
-//! plus 160 bytes per leaf.
+//! million-triangle mesh that decoding was most of a shadow ray's cost. [`WideBvh`] keeps
+//! obvhs's tree and leaf order but stores the boxes as floats, rounded outwards and padded
+//! so each contains its quantised box, in a layout two 4-lane slab tests (or one 8-lane AVX
+//! test) read directly. Each leaf's triangles are also kept as a [`TrianglePack`], lane by
+//! lane, so an any-hit ray tests a whole leaf at once. It costs 256 bytes per node instead
+//! of 80, plus 160 bytes per leaf. The loops keep their own stack, sized from the tree's
+//! depth, so no tree can overflow it.
 
-use super::{EdgeTriangle, EDGE_EPSILON};
+use super::{cross3, dot3, EdgeTriangle, EDGE_EPSILON, LOCAL_RADIUS};
 use glam::{Vec3A, Vec4};
 use obvhs::cwbvh::node::CwBvhNode;
-use obvhs::cwbvh::Traversal;
 
-/// One node: the boxes of up to 8 children and obvhs's metadata for them.
+/// One node: the boxes of up to 8 children and where each leads.
 #[derive(Clone, Copy)]
 #[repr(C, align(64))]
 pub struct WideNode {
@@ -25,23 +24,12 @@ pub struct WideNode {
     /// 4·half + 3`, the box's minimum (`side` 0) or maximum (`side` 1) along `axis`, in the
     /// BVH's normalised frame. An empty slot has the empty box `[+∞, −∞]`.
     pub planes: [[Vec4; 2]; 6],
-    /// obvhs's per-child metadata byte (see `CwBvhNode::child_meta`): an inner child's slot
-    /// (`24 + slot`), or a leaf's first primitive (low 5 bits) and primitive count (unary,
-    /// high 3 bits); 0 for an empty slot.
-    pub child_meta: [u8; 8],
-    /// Index of the first inner child in [`WideBvh::nodes`].
-    pub child_base_idx: u32,
-    /// Index of the first primitive of the leaf children (into the leaf-ordered primitives).
-    pub primitive_base_idx: u32,
-    /// Bit `slot` set when that child slot is an inner node.
-    pub imask: u8,
-    /// Bit `c` set when child `c` is an inner node (the same children as `imask`, indexed
-    /// by array position).
-    pub inner: u8,
     /// Per child: the index of an inner child's node, or of a leaf's [`TrianglePack`].
     pub child: [u32; 8],
     /// Per child: a leaf's primitive count (0 for inner children and empty slots).
     pub count: [u8; 8],
+    /// Bit `c` set when child `c` is an inner node.
+    pub inner: u8,
 }
 
 /// The triangles of one leaf (at most 3), lane by lane, for a 4-wide any-hit test.
@@ -60,51 +48,47 @@ pub struct TrianglePack {
 
 /// The decoded tree; `nodes[0]` is the root.
 pub struct WideBvh {
-    /// Nodes in obvhs's order (children of a node are contiguous from `child_base_idx`).
+    /// Nodes in obvhs's order.
     pub nodes: Vec<WideNode>,
     /// One pack per leaf, in the order the leaves appear in `nodes`.
     pub packs: Vec<TrianglePack>,
-    /// Traversal stack entries [`WideBvh::any_hit`] can need: `7·depth + 1` (a visited
-    /// node leaves at most 7 siblings behind per level).
+    /// Traversal stack entries a loop can need: `7·depth + 1` (a visited node leaves at
+    /// most 7 siblings behind per level).
     stack_need: usize,
 }
 
 /// Traversal stack held on the call stack; deeper trees get one on the heap.
 const STACK: usize = 128;
 
-/// A ray prepared for slab tests: origin, reciprocal direction and which side of each
-/// slab it enters first.
+/// Padding of every decoded box, normalised-frame units (10⁻⁶ of the scene's radius):
+/// obvhs's pre-split clips triangles with rounded arithmetic, so a clipped box can end
+/// half an ulp inside its piece of triangle; the pad also covers the [`EDGE_EPSILON`]
+/// widening of the triangle test.
+const BOX_PAD: f32 = 1e-6 * LOCAL_RADIUS;
+
+/// A ray prepared for slab tests: origin, direction, reciprocal direction and which side
+/// of each slab it enters first.
 pub struct SlabRay {
     origin: [Vec4; 3],
     dir: [Vec4; 3],
     inv_dir: [Vec4; 3],
     near: [usize; 3],
-    /// Octant code obvhs's traversal orders children with.
-    oct_inv4: u32,
 }
 
 impl SlabRay {
-    /// Prepare `origin + t·dir` (normalised frame). Zero direction components get obvhs's
-    /// `±1/ε` reciprocal rather than ∞, so a slab test never computes `0·∞`.
+    /// Prepare `origin + t·dir` (normalised frame). The reciprocals are IEEE (`1/±0 =
+    /// ±∞`), so a ray parallel to a slab is inside it for every `t` or for none; the `0·∞`
+    /// of an origin exactly on such a slab's plane gives NaN, which the slab tests ignore
+    /// (they keep the other operand), so the box counts as met — never a miss by rounding.
     #[inline(always)]
     pub fn new(origin: Vec3A, dir: Vec3A) -> SlabRay {
-        let inv = |x: f32| if x.abs() <= f32::EPSILON { x.signum() / f32::EPSILON } else { 1.0 / x };
-        let inv_dir = [inv(dir.x), inv(dir.y), inv(dir.z)];
+        let inv_dir = [1.0 / dir.x, 1.0 / dir.y, 1.0 / dir.z];
         SlabRay {
             origin: [Vec4::splat(origin.x), Vec4::splat(origin.y), Vec4::splat(origin.z)],
             dir: [Vec4::splat(dir.x), Vec4::splat(dir.y), Vec4::splat(dir.z)],
             inv_dir: inv_dir.map(Vec4::splat),
-            near: [0, 1, 2].map(|a| 2 * a + (inv_dir[a] < 0.0) as usize),
-            oct_inv4: (if dir.x < 0.0 { 0 } else { 0x0404_0404 })
-                | (if dir.y < 0.0 { 0 } else { 0x0202_0202 })
-                | (if dir.z < 0.0 { 0 } else { 0x0101_0101 }),
+            near: [0, 1, 2].map(|a| 2 * a + inv_dir[a].is_sign_negative() as usize),
         }
-    }
-
-    /// A fresh traversal state for this ray, starting at the root.
-    #[inline(always)]
-    pub fn traversal(&self) -> Traversal {
-        Traversal { oct_inv4: self.oct_inv4, ..Traversal::default() }
     }
 }
 
@@ -119,8 +103,7 @@ impl WideBvh {
                 n.child[c] = packs.len() as u32 - 1;
             }
         }
-        // Depth by a walk from the root; parents precede children in obvhs's order, but
-        // the walk does not rely on it.
+        // Depth by a walk from the root, not relying on the order of the nodes.
         let (mut depth, mut todo) = (0usize, vec![(0u32, 1usize)]);
         while let Some((i, d)) = todo.pop() {
             depth = depth.max(d);
@@ -129,126 +112,7 @@ impl WideBvh {
         }
         WideBvh { stack_need: 7 * depth + 1, nodes, packs }
     }
-}
 
-/// `p + extent·q` rounded down (`up == false`) or up, so the float box contains the
-/// quantised one.
-fn plane(p: f32, extent: f32, q: u8, up: bool) -> f32 {
-    let exact = p as f64 + extent as f64 * q as f64;
-    let v = exact as f32;
-    match (up, (v as f64).partial_cmp(&exact)) {
-        (false, Some(std::cmp::Ordering::Greater)) => v.next_down(),
-        (true, Some(std::cmp::Ordering::Less)) => v.next_up(),
-        _ => v,
-    }
-}
-
-fn decode(n: &CwBvhNode) -> WideNode {
-    let extent = n.e.map(|e| f32::from_bits((e as u32) << 23));
-    let q = [[n.child_min_x, n.child_max_x], [n.child_min_y, n.child_max_y], [n.child_min_z, n.child_max_z]];
-    let mut planes = [[Vec4::ZERO; 2]; 6];
-    for axis in 0..3 {
-        for side in 0..2 {
-            let mut v = [0.0f32; 8];
-            for (c, v) in v.iter_mut().enumerate() {
-                *v = if n.child_meta[c] == 0 {
-                    [f32::INFINITY, f32::NEG_INFINITY][side]
-                } else {
-                    plane(n.p[axis], extent[axis], q[axis][side][c], side == 1)
-                };
-            }
-            planes[2 * axis + side] = [Vec4::from_slice(&v[..4]), Vec4::from_slice(&v[4..])];
-        }
-    }
-    let (mut inner, mut child, mut count) = (0u8, [0u32; 8], [0u8; 8]);
-    for (c, &meta) in n.child_meta.iter().enumerate() {
-        if meta & 0x18 == 0x18 && meta >> 5 == 1 {
-            let slot = (meta & 7) as u32;
-            inner |= 1 << c;
-            child[c] = n.child_base_idx + (n.imask as u32 & ((1 << slot) - 1)).count_ones();
-        } else if meta != 0 {
-            child[c] = n.primitive_base_idx + (meta & 0x1f) as u32;
-            count[c] = (meta >> 5).count_ones() as u8;
-        }
-    }
-    WideNode {
-        planes,
-        inner,
-        child,
-        count,
-        child_meta: n.child_meta,
-        child_base_idx: n.child_base_idx,
-        primitive_base_idx: n.primitive_base_idx,
-        imask: n.imask,
-    }
-}
-
-impl WideNode {
-    /// obvhs's hit mask for the children whose boxes `ray` meets within `[tmin, tmax]`: bit
-    /// `24 + (slot ^ octant)` per inner child, and each leaf child's primitives as bits of
-    /// the low 24 (its unary count shifted to its first primitive).
-    #[inline(always)]
-    pub fn intersect(&self, ray: &SlabRay, tmin: f32, tmax: f32) -> u32 {
-        let mut hits = self.hit_children(ray, tmin, tmax);
-        let mut mask = 0u32;
-        while hits != 0 {
-            let meta = self.child_meta[hits.trailing_zeros() as usize] as u32;
-            hits &= hits - 1;
-            // Branch-free: an inner child's byte is `001·(24 + slot)`, so its count bits are
-            // 1 and its bit index is `24 + (slot ^ octant)`; a leaf's byte is its count and
-            // first primitive as they stand.
-            let inner = 0u32.wrapping_sub(((meta & (meta << 1)) >> 4) & 1);
-            mask |= (meta >> 5) << ((meta ^ (ray.oct_inv4 & 7 & inner)) & 0x1f);
-        }
-        mask
-    }
-
-    /// Bit `c` set when `ray` meets child `c`'s box within `[tmin, tmax]`.
-    #[inline(always)]
-    pub fn hit_children(&self, ray: &SlabRay, tmin: f32, tmax: f32) -> u32 {
-        let mut hits = 0u32;
-        for half in 0..2 {
-            let mut t0 = Vec4::splat(tmin);
-            let mut t1 = Vec4::splat(tmax);
-            for axis in 0..3 {
-                let near = self.planes[ray.near[axis]][half];
-                let far = self.planes[ray.near[axis] ^ 1][half];
-                t0 = t0.max((near - ray.origin[axis]) * ray.inv_dir[axis]);
-                t1 = t1.min((far - ray.origin[axis]) * ray.inv_dir[axis]);
-            }
-            hits |= (t0.cmple(t1).bitmask()) << (4 * half);
-        }
-        hits
-    }
-}
-
-impl WideNode {
-    /// [`WideNode::hit_children`] for `t ∈ [0, ∞)`, all 8 children in one 8-lane test:
-    /// the same operations in the same order, so the same answer.
-    ///
-    /// # Safety
-    /// The CPU must support AVX.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    #[inline]
-    pub unsafe fn hit_children_avx(&self, ray: &SlabRay) -> u32 {
-        use std::arch::x86_64::*;
-        // `planes[k]` is two `Vec4`s: 8 floats, 32-byte aligned (the node is 64-aligned and
-        // each row is 32 bytes).
-        let row = |k: usize| unsafe { _mm256_load_ps(self.planes[k].as_ptr() as *const f32) };
-        let mut t0 = _mm256_setzero_ps();
-        let mut t1 = _mm256_set1_ps(f32::INFINITY);
-        for axis in 0..3 {
-            let o = _mm256_set1_ps(ray.origin[axis].x);
-            let inv = _mm256_set1_ps(ray.inv_dir[axis].x);
-            t0 = _mm256_max_ps(t0, _mm256_mul_ps(_mm256_sub_ps(row(ray.near[axis]), o), inv));
-            t1 = _mm256_min_ps(t1, _mm256_mul_ps(_mm256_sub_ps(row(ray.near[axis] ^ 1), o), inv));
-        }
-        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32
-    }
-}
-
-impl WideBvh {
     /// True when `ray` hits a triangle in a leaf of the children `test` reports (a
     /// [`WideNode::hit_children`] mask): an any-hit query that stops at the first hit, in no
     /// particular order (which does not matter for a yes/no answer).
@@ -292,6 +156,162 @@ impl WideBvh {
             node = stack[top];
         }
     }
+
+    /// The nearest hit along `ray` within `[0, ∞)`: `leaf(pack, tmax)` tests a leaf's
+    /// triangles and returns the nearest `(t, primitive)` closer than `tmax`. Children are
+    /// visited nearest entry first, and every box is tested against the nearest hit so far.
+    pub fn closest_hit(&self, ray: &SlabRay, leaf: impl FnMut(&TrianglePack, f32) -> Option<(f32, usize)>) -> Option<(f32, usize)> {
+        if self.stack_need <= STACK {
+            self.closest_hit_in(&mut [0u32; STACK], ray, leaf)
+        } else {
+            self.closest_hit_in(&mut vec![0u32; self.stack_need], ray, leaf)
+        }
+    }
+
+    fn closest_hit_in(
+        &self,
+        stack: &mut [u32],
+        ray: &SlabRay,
+        mut leaf: impl FnMut(&TrianglePack, f32) -> Option<(f32, usize)>,
+    ) -> Option<(f32, usize)> {
+        let (mut top, mut node) = (0usize, 0u32);
+        let mut best: Option<(f32, usize)> = None;
+        loop {
+            let n = &self.nodes[node as usize];
+            let (hits, entry) = n.hit_children_entry(ray, best.map_or(f32::INFINITY, |b| b.0));
+            let mut leaves = hits & !(n.inner as u32);
+            while leaves != 0 {
+                let c = leaves.trailing_zeros() as usize;
+                leaves &= leaves - 1;
+                if let Some(h) = leaf(&self.packs[n.child[c] as usize], best.map_or(f32::INFINITY, |b| b.0)) {
+                    best = Some(h);
+                }
+            }
+            // Push the inner children farthest first, so the nearest is popped next.
+            let mut order = [(0.0f32, 0u32); 8];
+            let mut count = 0;
+            let mut inner = hits & n.inner as u32;
+            while inner != 0 {
+                let c = inner.trailing_zeros() as usize;
+                inner &= inner - 1;
+                let mut k = count;
+                while k > 0 && order[k - 1].0 < entry[c] {
+                    order[k] = order[k - 1];
+                    k -= 1;
+                }
+                order[k] = (entry[c], n.child[c]);
+                count += 1;
+            }
+            for &(_, child) in &order[..count] {
+                stack[top] = child;
+                top += 1;
+            }
+            if top == 0 {
+                return best;
+            }
+            top -= 1;
+            node = stack[top];
+        }
+    }
+}
+
+/// `p + extent·q` rounded down (`up == false`) or up, so the float box contains the
+/// quantised one.
+fn plane(p: f32, extent: f32, q: u8, up: bool) -> f32 {
+    let exact = p as f64 + extent as f64 * q as f64;
+    let v = exact as f32;
+    match (up, (v as f64).partial_cmp(&exact)) {
+        (false, Some(std::cmp::Ordering::Greater)) => v.next_down(),
+        (true, Some(std::cmp::Ordering::Less)) => v.next_up(),
+        _ => v,
+    }
+}
+
+fn decode(n: &CwBvhNode) -> WideNode {
+    let extent = n.e.map(|e| f32::from_bits((e as u32) << 23));
+    let q = [[n.child_min_x, n.child_max_x], [n.child_min_y, n.child_max_y], [n.child_min_z, n.child_max_z]];
+    let mut planes = [[Vec4::ZERO; 2]; 6];
+    for axis in 0..3 {
+        for side in 0..2 {
+            let mut v = [0.0f32; 8];
+            for (c, v) in v.iter_mut().enumerate() {
+                *v = match (n.child_meta[c], side) {
+                    (0, 0) => f32::INFINITY,
+                    (0, _) => f32::NEG_INFINITY,
+                    (_, 0) => plane(n.p[axis], extent[axis], q[axis][side][c], false) - BOX_PAD,
+                    _ => plane(n.p[axis], extent[axis], q[axis][side][c], true) + BOX_PAD,
+                };
+            }
+            planes[2 * axis + side] = [Vec4::from_slice(&v[..4]), Vec4::from_slice(&v[4..])];
+        }
+    }
+    // obvhs's child metadata: an inner child's byte is `001·(24 + slot)` with its node at
+    // `child_base_idx` + the number of inner slots before it; a leaf's byte holds its first
+    // primitive (low 5 bits, from `primitive_base_idx`) and its count in unary (high 3).
+    let (mut inner, mut child, mut count) = (0u8, [0u32; 8], [0u8; 8]);
+    for (c, &meta) in n.child_meta.iter().enumerate() {
+        if meta & 0x18 == 0x18 && meta >> 5 == 1 {
+            let slot = (meta & 7) as u32;
+            inner |= 1 << c;
+            child[c] = n.child_base_idx + (n.imask as u32 & ((1 << slot) - 1)).count_ones();
+        } else if meta != 0 {
+            child[c] = n.primitive_base_idx + (meta & 0x1f) as u32;
+            count[c] = (meta >> 5).count_ones() as u8;
+        }
+    }
+    WideNode { planes, child, count, inner }
+}
+
+impl WideNode {
+    /// Bit `c` set when `ray` meets child `c`'s box within `[0, tmax]`.
+    #[inline(always)]
+    pub fn hit_children(&self, ray: &SlabRay, tmax: f32) -> u32 {
+        self.hit_children_entry(ray, tmax).0
+    }
+
+    /// [`WideNode::hit_children`] and each child's entry distance.
+    #[inline(always)]
+    fn hit_children_entry(&self, ray: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
+        let (mut hits, mut entry) = (0u32, [0.0f32; 8]);
+        for half in 0..2 {
+            let mut t0 = Vec4::ZERO;
+            let mut t1 = Vec4::splat(tmax);
+            for axis in 0..3 {
+                let near = self.planes[ray.near[axis]][half];
+                let far = self.planes[ray.near[axis] ^ 1][half];
+                // `x.max(t)` keeps `t` when `x` is NaN (see `SlabRay::new`).
+                t0 = ((near - ray.origin[axis]) * ray.inv_dir[axis]).max(t0);
+                t1 = ((far - ray.origin[axis]) * ray.inv_dir[axis]).min(t1);
+            }
+            hits |= (t0.cmple(t1).bitmask()) << (4 * half);
+            entry[4 * half..4 * half + 4].copy_from_slice(&t0.to_array());
+        }
+        (hits, entry)
+    }
+
+    /// [`WideNode::hit_children`] for `t ∈ [0, ∞)`, all 8 children in one 8-lane test:
+    /// the same operations, operand order and comparison, so the same answer.
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[inline]
+    pub unsafe fn hit_children_avx(&self, ray: &SlabRay) -> u32 {
+        use std::arch::x86_64::*;
+        // `planes[k]` is two `Vec4`s: 8 floats, 32-byte aligned (the node is 64-aligned and
+        // each row is 32 bytes).
+        let row = |k: usize| unsafe { _mm256_load_ps(self.planes[k].as_ptr() as *const f32) };
+        let mut t0 = _mm256_setzero_ps();
+        let mut t1 = _mm256_set1_ps(f32::INFINITY);
+        for axis in 0..3 {
+            let o = _mm256_set1_ps(ray.origin[axis].x);
+            let inv = _mm256_set1_ps(ray.inv_dir[axis].x);
+            t0 = _mm256_max_ps(_mm256_mul_ps(_mm256_sub_ps(row(ray.near[axis]), o), inv), t0);
+            t1 = _mm256_min_ps(_mm256_mul_ps(_mm256_sub_ps(row(ray.near[axis] ^ 1), o), inv), t1);
+        }
+        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32
+    }
 }
 
 impl TrianglePack {
@@ -310,25 +330,25 @@ impl TrianglePack {
 
     /// True when `ray` (`t ∈ [0, ∞)`) hits one of the pack's triangles: the test of
     /// [`super::intersect`] in four lanes, with every product, sum and comparison as it
-    /// computes them, so a lane answers exactly as the scalar test does.
+    /// computes them (the same [`cross3`] and [`dot3`]), so a lane answers exactly as the
+    /// scalar test does.
     #[inline(always)]
     pub fn hit(&self, ray: &SlabRay) -> bool {
-        let cross = |a: [Vec4; 3], b: [Vec4; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
-        let dot = |a: [Vec4; 3], b: [Vec4; 3]| (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2];
         let [v0, e1, e2] = self.lanes;
         let d = ray.dir;
-        let p = cross(d, e2);
-        let det = dot(e1, p);
+        let p = cross3(d, e2);
+        let det = dot3(e1, p);
         let valid = det.cmpne(Vec4::ZERO) & det.abs().cmplt(Vec4::INFINITY);
         let (sign, abs_det) = (det.signum(), det.abs());
         let slack = Vec4::splat(EDGE_EPSILON) * abs_det;
         let s = [ray.origin[0] - v0[0], ray.origin[1] - v0[1], ray.origin[2] - v0[2]];
-        let u = sign * dot(s, p);
-        let q = cross(s, e1);
-        let v = sign * dot(d, q);
-        let t = dot(e2, q) / det;
+        let u = sign * dot3(s, p);
+        let q = cross3(s, e1);
+        let v = sign * dot3(d, q);
+        let t = dot3(e2, q) / det;
         let outside = u.cmplt(-slack) | u.cmpgt(abs_det + slack) | v.cmplt(-slack) | (u + v).cmpgt(abs_det + slack);
-        (valid & !outside & t.cmpge(Vec4::ZERO) & t.cmple(Vec4::INFINITY)).any()
+        // A hit is `t ∈ [0, ∞)`: the scalar test's ∞ is its miss.
+        (valid & !outside & t.cmpge(Vec4::ZERO) & t.cmplt(Vec4::INFINITY)).any()
     }
 }
 

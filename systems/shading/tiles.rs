@@ -169,10 +169,12 @@ fn shade_tile(
                 }
             }
             (Some(a), None) => {
-                // The same cull per 8×8 block: a block's rays that cannot reach a mesh need
-                // no tracing even when the tile's as a whole can.
+                // The same cull per 8×8 block (boxes over the block's surface points, lit or
+                // not): a block's rays that cannot reach a mesh need no tracing even when the
+                // tile's as a whole can.
+                // (One block is the tile itself, whose bundle just failed the test.)
                 for (c, &(lo, hi)) in clear.iter_mut().zip(&blocks) {
-                    *c = lo.x > hi.x || a.beam_clear(lo, hi, *dir);
+                    *c = blocks.len() > 1 && (lo.x > hi.x || a.beam_clear(lo, hi, *dir));
                 }
                 for ((((cos, _), e), &(_, origin, _)), &b) in lit.zip(&points).zip(&block_of) {
                     if cos > 0.0 {
