@@ -214,8 +214,9 @@ pub struct VariantFrame {
 /// Systems whose time is shared by every method and not counted as its cost.
 const SHARED_SETUP: [&str; 6] = ["load_environment", "load_geometry", "build_bvh", "trace_primary", "save_lights", "load_lights"];
 
-/// Bump when the reference estimator changes, so old caches are not reused.
-const REFERENCE_CACHE_VERSION: u32 = 1;
+/// Bump when the reference estimator changes, so old caches are not reused (2: the ray
+/// kernel of `accel::wide`, whose answers differ from obvhs's traversal at float edge cases).
+const REFERENCE_CACHE_VERSION: u32 = 2;
 
 fn fail(message: impl Into<String>) -> Error {
     Error::System { system: "compare", message: message.into() }
