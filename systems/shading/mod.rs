@@ -24,9 +24,23 @@ pub use reference::{render_reference, ReferenceImage, ReferenceParams, ShadeRefe
 pub use tiles::{shade_frame, shade_frame_with, ShadeTiles};
 pub use visibility::CacheVisibility;
 
+use crate::components::EnvFrame;
+use crate::envmap::EnvMap;
 use crate::scene::validate::{count, Invalid};
 use crate::schedule::System;
+use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// The environment of frame `t`, or an error naming the `system` that needed it.
+fn frame_env(world: &hecs::World, t: u32, system: &'static str) -> Result<Arc<EnvMap>> {
+    world
+        .query::<&EnvFrame>()
+        .iter()
+        .find(|f| f.index == t)
+        .map(|f| f.map.clone())
+        .ok_or_else(|| Error::System { system, message: format!("no environment frame {t}") })
+}
 
 /// Which shader runs per frame, with its parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

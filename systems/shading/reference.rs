@@ -14,7 +14,7 @@
 //!
 //! A surface pixel gets `Lo = (1/M) Σ_k f · L(ω_k, t) · max(0, n·ω_k) · V(x, ω_k) / q(ω_k)`
 //! with `f = albedo/π` and, without MIS, `q = p(ω, t)`, the frame's solid-angle pdf
-//! (DESIGN §3, built here from the [`EnvFrame`], the same function of the map the sampler
+//! (DESIGN §3, built here from the [`EnvFrame`](crate::components::EnvFrame), the same function of the map the sampler
 //! draws from). With MIS, even `k` draw
 //! from `p`, odd `k` from `cos θ/π`, and `q = (n_p·p + n_c·cos θ/π) / M` (balance heuristic,
 //! `n_p`, `n_c` the number of samples of each kind). A miss shows `L(d, t)`.
@@ -38,7 +38,6 @@
 
 use crate::accel::Accel;
 use crate::color::luminance;
-use crate::components::EnvFrame;
 use crate::envmap::{Distribution2D, EnvMap};
 use crate::resources::{GBuffer, PrimaryHit, Resources};
 use crate::rng::{mix64, stream, uniform_f64};
@@ -240,12 +239,7 @@ impl System for ShadeReference {
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let t = res.frame;
-        let env = world
-            .query::<&EnvFrame>()
-            .iter()
-            .find(|f| f.index == t)
-            .map(|f| f.map.clone())
-            .ok_or_else(|| Error::System { system: "shade_reference", message: format!("no environment frame {t}") })?;
+        let env = super::frame_env(world, t, "shade_reference")?;
         let dist = Distribution2D::new(&env);
         let gbuffer =
             res.gbuffer.as_ref().ok_or_else(|| Error::System { system: "shade_reference", message: "trace_primary did not run".into() })?;

@@ -16,7 +16,6 @@
 //! lights in id order, so the image does not depend on the thread count.
 
 use crate::accel::Accel;
-use crate::components::EnvFrame;
 use crate::envmap::EnvMap;
 use crate::resources::{ActiveLights, GBuffer, PrimaryHit, Resources, VisibilityCache};
 use crate::schedule::System;
@@ -44,12 +43,7 @@ impl System for ShadeTiles {
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let t = res.frame;
-        let env = world
-            .query::<&EnvFrame>()
-            .iter()
-            .find(|f| f.index == t)
-            .map(|f| f.map.clone())
-            .ok_or_else(|| Error::System { system: "shade_tiles", message: format!("no environment frame {t}") })?;
+        let env = super::frame_env(world, t, "shade_tiles")?;
         let gbuffer =
             res.gbuffer.as_ref().ok_or_else(|| Error::System { system: "shade_tiles", message: "trace_primary did not run".into() })?;
         let accel = if self.shadows { res.accel.as_ref() } else { None };
