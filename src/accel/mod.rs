@@ -113,18 +113,9 @@ impl Accel {
     #[inline]
     pub fn intersect(&self, origin: Vec3A, dir: Vec3A) -> Option<Hit> {
         let o = self.to_local(origin);
-        let nearest = |pack: &TrianglePack, tmax: f32| {
-            let mut best = None;
-            let mut tmax = tmax;
-            for id in pack.first as usize..(pack.first + pack.count) as usize {
-                let t = intersect(&self.triangles[id], o, dir, tmax);
-                if t < tmax {
-                    (tmax, best) = (t, Some((t, id)));
-                }
-            }
-            best
-        };
-        self.bvh.closest_hit(&SlabRay::new(o, dir), nearest).map(|(t, triangle)| Hit { t: t / self.scale, triangle })
+        let slab = SlabRay::new(o, dir);
+        let nearest = |pack: &TrianglePack, tmax: f32| pack.nearest(&slab, tmax);
+        self.bvh.closest_hit(&slab, nearest).map(|(t, triangle)| Hit { t: t / self.scale, triangle })
     }
 
     /// True when anything lies along `origin + t·dir`, `t ≥ 0` (any-hit, early out).

@@ -328,12 +328,12 @@ impl TrianglePack {
         TrianglePack { lanes: lanes.map(|p| p.map(Vec4::from_array)), first, count: tris.len() as u32 }
     }
 
-    /// True when `ray` (`t ∈ [0, ∞)`) hits one of the pack's triangles: the test of
-    /// [`super::intersect`] in four lanes, with every product, sum and comparison as it
-    /// computes them (the same [`cross3`] and [`dot3`]), so a lane answers exactly as the
-    /// scalar test does.
+    /// Each lane's distance along `ray` and whether the ray meets that lane's triangle at
+    /// all (any `t`): the test of [`super::intersect`] in four lanes, with every product,
+    /// sum and comparison as it computes them (the same [`cross3`] and [`dot3`]), so a lane
+    /// answers exactly as the scalar test does.
     #[inline(always)]
-    pub fn hit(&self, ray: &SlabRay) -> bool {
+    fn lanes(&self, ray: &SlabRay) -> (glam::BVec4A, Vec4) {
         let [v0, e1, e2] = self.lanes;
         let d = ray.dir;
         let p = cross3(d, e2);
@@ -347,8 +347,35 @@ impl TrianglePack {
         let v = sign * dot3(d, q);
         let t = dot3(e2, q) / det;
         let outside = u.cmplt(-slack) | u.cmpgt(abs_det + slack) | v.cmplt(-slack) | (u + v).cmpgt(abs_det + slack);
-        // A hit is `t ∈ [0, ∞)`: the scalar test's ∞ is its miss.
-        (valid & !outside & t.cmpge(Vec4::ZERO) & t.cmplt(Vec4::INFINITY)).any()
+        (valid & !outside, t)
+    }
+
+    /// True when `ray` (`t ∈ [0, ∞)`) hits one of the pack's triangles (the scalar test's
+    /// `t = ∞` is its miss).
+    #[inline(always)]
+    pub fn hit(&self, ray: &SlabRay) -> bool {
+        let (meets, t) = self.lanes(ray);
+        (meets & t.cmpge(Vec4::ZERO) & t.cmplt(Vec4::INFINITY)).any()
+    }
+
+    /// The nearest hit `(t, primitive)` with `t ∈ [0, tmax)`: what testing the pack's
+    /// triangles in order with the scalar test and keeping strictly nearer hits gives
+    /// (on a tie, the first triangle).
+    #[inline(always)]
+    pub fn nearest(&self, ray: &SlabRay, tmax: f32) -> Option<(f32, usize)> {
+        let (meets, t) = self.lanes(ray);
+        let ok = meets & t.cmpge(Vec4::ZERO) & t.cmplt(Vec4::splat(tmax));
+        if !ok.any() {
+            return None;
+        }
+        let t = Vec4::select(ok, t, Vec4::INFINITY).to_array();
+        let mut best: Option<(f32, usize)> = None;
+        for (k, &tk) in t.iter().enumerate() {
+            if tk < best.map_or(tmax, |b| b.0) {
+                best = Some((tk, self.first as usize + k));
+            }
+        }
+        best
     }
 }
 
@@ -384,8 +411,19 @@ mod tests {
             };
             let d = (aim - o).normalize_or(Vec3A::X);
             let want = tris.iter().any(|t| super::super::intersect(t, o, d, f32::INFINITY) < f32::INFINITY);
-            let got = TrianglePack::new(&tris, 0).hit(&SlabRay::new(o, d));
+            let pack = TrianglePack::new(&tris, 0);
+            let got = pack.hit(&SlabRay::new(o, d));
             assert_eq!(got, want, "case {k}");
+            // The nearest hit, as a scalar loop keeping strictly nearer hits finds it.
+            let tmax = if k % 5 == 0 { 1.5 } else { f32::INFINITY };
+            let mut scalar: Option<(f32, usize)> = None;
+            for (i, t) in tris.iter().enumerate() {
+                let ti = super::super::intersect(t, o, d, scalar.map_or(tmax, |b| b.0));
+                if ti < scalar.map_or(tmax, |b| b.0) {
+                    scalar = Some((ti, i));
+                }
+            }
+            assert_eq!(pack.nearest(&SlabRay::new(o, d), tmax), scalar, "nearest, case {k}");
             if want {
                 hits += 1;
             } else {
