@@ -21,7 +21,7 @@ use glam::{Vec3, Vec3A};
 use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 use std::time::Duration;
-use wide::{SlabRay, TrianglePack, WideBvh, WideNode};
+use wide::{SlabRay, WideBvh, WideNode};
 
 /// Radius of the scene in the BVH's normalised frame.
 pub const LOCAL_RADIUS: f32 = 1024.0;
@@ -113,9 +113,7 @@ impl Accel {
     #[inline]
     pub fn intersect(&self, origin: Vec3A, dir: Vec3A) -> Option<Hit> {
         let o = self.to_local(origin);
-        let slab = SlabRay::new(o, dir);
-        let nearest = |pack: &TrianglePack, tmax: f32| pack.nearest(&slab, tmax);
-        self.bvh.closest_hit(&slab, nearest).map(|(t, triangle)| Hit { t: t / self.scale, triangle })
+        self.bvh.closest_hit(&SlabRay::new(o, dir)).map(|(t, triangle)| Hit { t: t / self.scale, triangle })
     }
 
     /// True when anything lies along `origin + t·dir`, `t ≥ 0` (any-hit, early out).
@@ -250,7 +248,9 @@ fn x86_64_v3() -> bool {
 /// Relative slack of the barycentric inside test (see [`intersect`]).
 pub const EDGE_EPSILON: f32 = 1e-6;
 
-/// Distance `t ∈ [0, tmax]` along `o + t·d` to a triangle (Möller–Trumbore), `∞` for a miss, with the barycentric inside
+/// The one-triangle reference test that [`wide::TrianglePack`] computes four lanes at a
+/// time (and the tests compare traversals with): distance `t ∈ [0, tmax]` along `o + t·d`
+/// to a triangle (Möller–Trumbore), `∞` for a miss, with the barycentric inside
 /// test widened by [`EDGE_EPSILON`]. obvhs's own test rejects a ray that lands exactly on an
 /// edge shared by two triangles from both sides (a −0.0 barycentric counts as outside), so
 /// closed meshes leak light and show holes along edges and quad diagonals; the slack closes

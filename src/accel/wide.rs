@@ -157,23 +157,17 @@ impl WideBvh {
         }
     }
 
-    /// The nearest hit along `ray` within `[0, ∞)`: `leaf(pack, tmax)` tests a leaf's
-    /// triangles and returns the nearest `(t, primitive)` closer than `tmax`. Children are
-    /// visited nearest entry first, and every box is tested against the nearest hit so far.
-    pub fn closest_hit(&self, ray: &SlabRay, leaf: impl FnMut(&TrianglePack, f32) -> Option<(f32, usize)>) -> Option<(f32, usize)> {
+    /// The nearest hit `(t, primitive)` along `ray` within `[0, ∞)`. Children are visited
+    /// nearest entry first, and every box and leaf is tested against the nearest hit so far.
+    pub fn closest_hit(&self, ray: &SlabRay) -> Option<(f32, usize)> {
         if self.stack_need <= STACK {
-            self.closest_hit_in(&mut [0u32; STACK], ray, leaf)
+            self.closest_hit_in(&mut [0u32; STACK], ray)
         } else {
-            self.closest_hit_in(&mut vec![0u32; self.stack_need], ray, leaf)
+            self.closest_hit_in(&mut vec![0u32; self.stack_need], ray)
         }
     }
 
-    fn closest_hit_in(
-        &self,
-        stack: &mut [u32],
-        ray: &SlabRay,
-        mut leaf: impl FnMut(&TrianglePack, f32) -> Option<(f32, usize)>,
-    ) -> Option<(f32, usize)> {
+    fn closest_hit_in(&self, stack: &mut [u32], ray: &SlabRay) -> Option<(f32, usize)> {
         let (mut top, mut node) = (0usize, 0u32);
         let mut best: Option<(f32, usize)> = None;
         loop {
@@ -183,7 +177,7 @@ impl WideBvh {
             while leaves != 0 {
                 let c = leaves.trailing_zeros() as usize;
                 leaves &= leaves - 1;
-                if let Some(h) = leaf(&self.packs[n.child[c] as usize], best.map_or(f32::INFINITY, |b| b.0)) {
+                if let Some(h) = self.packs[n.child[c] as usize].nearest(ray, best.map_or(f32::INFINITY, |b| b.0)) {
                     best = Some(h);
                 }
             }
