@@ -4,34 +4,27 @@
 use crate::envmap::io::write_exr;
 use crate::envmap::source::load_frame;
 use crate::io::create_dir;
-use crate::resources::Resources;
+use crate::resources::{GroundTruth, ReferenceCache, Resources};
 use crate::scene::Scene;
-use crate::systems::{build_schedule, RunOptions};
-use crate::{Error, Result};
+use crate::schedule::Role;
+use crate::systems::build_schedule;
+use crate::Result;
 use hecs::World;
-use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// Options of `play`.
+/// Options of `play` that are not part of the scene (the scene carries the command line's
+/// choices, resolved by [`Scene::resolve`]).
 #[derive(Clone, Debug, Default)]
 pub struct PlayOptions {
     /// Output folder; default the scene's `output.dir`, else `out/<scene name>`.
     pub out: Option<PathBuf>,
-    /// Render only these frames (`[start, end)`); default all.
-    pub frames: Option<Range<u32>>,
     /// Show a progress bar on stderr.
     pub progress: bool,
-    /// Render from this light file instead of sampling and clustering.
-    pub lights: Option<PathBuf>,
-    /// Do not reuse persistent lights' shadow tests across frames (to measure the reuse).
-    pub no_reuse: bool,
-}
-
-impl PlayOptions {
-    fn run_options(&self) -> RunOptions {
-        RunOptions { lights: self.lights.clone(), reuse_visibility: !self.no_reuse }
-    }
+    /// The reference to score against (`compare`, with `Scoring::Measure`).
+    pub truth: Option<Arc<GroundTruth>>,
+    /// Where the reference's frames are cached (`compare`, with `Scoring::Record`).
+    pub reference_cache: Option<ReferenceCache>,
 }
 
 /// What a finished `play` leaves: the world and resources after the last system.
@@ -46,20 +39,25 @@ pub struct Played {
 
 /// The output folder of a scene when none is given.
 pub fn default_out_dir(scene: &Scene) -> PathBuf {
-    match &scene.file.output.dir {
+    match &scene.output.dir {
         Some(d) => PathBuf::from(d),
         None => Path::new("out").join(scene.name()),
     }
 }
 
 /// The schedule `play` would run, as text, without running it.
-pub fn plan(scene: &Scene, opts: &PlayOptions) -> String {
-    let s = build_schedule(scene, &opts.run_options());
+pub fn plan(scene: &Scene) -> String {
+    let s = build_schedule(scene);
+    let frames = &scene.run.frames;
+    let n = frames.end - frames.start;
     format!(
-        "scene {} (variant `{}`), {} frames\n{}",
+        "scene {} (variant `{}`), {n} frame{} ({}..{} of {})\n{}",
         scene.path.display(),
         scene.variant,
-        scene.file.environment.frame_count(),
+        if n == 1 { "" } else { "s" },
+        frames.start,
+        frames.end,
+        scene.frame_count,
         s.describe()
     )
 }
@@ -67,23 +65,13 @@ pub fn plan(scene: &Scene, opts: &PlayOptions) -> String {
 /// Render a scene: run its schedule and write its outputs.
 pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
     let out_dir = opts.out.clone().unwrap_or_else(|| default_out_dir(&scene));
-    let frame_count = scene.file.environment.frame_count();
-    let frames = opts.frames.clone().unwrap_or(0..frame_count);
-    if frames.start >= frames.end || frames.end > frame_count {
-        return Err(Error::value(
-            &scene.path,
-            "--frames",
-            format!("range {}..{} is empty or outside the VEM's 0..{frame_count}", frames.start, frames.end),
-        ));
-    }
-    if opts.lights.is_some() && !scene.schedule.shading.uses_lights() {
-        return Err(Error::value(&scene.path, "--lights", "the selected schedule's shading does not use lights (it is a Reference)"));
-    }
+    let frames = scene.run.frames.clone();
     create_dir(&out_dir)?;
     remove_stale_temp_files(&out_dir);
-    let mut schedule = build_schedule(&scene, &opts.run_options());
+    let mut schedule = build_schedule(&scene);
     let mut res = Resources::new(Arc::new(scene), out_dir.clone());
-    res.frames = frames.clone();
+    res.truth = opts.truth.clone();
+    res.reference_cache = opts.reference_cache.clone();
     let plan = schedule.entries();
     res.reports.insert("plan".into(), serde_json::to_value(plan).unwrap_or_default());
     let mut world = World::new();
@@ -147,7 +135,7 @@ pub fn summary(p: &Played) -> String {
     let r = &p.resources;
     let n = r.stats.shadow_rays.len().max(1) as f64;
     let frames = r.frames.end - r.frames.start;
-    let shade = ["shade_tiles", "cache_visibility", "shade_reference"].iter().map(|s| r.timings.per_frame_of(s)).sum::<f64>();
+    let shade: f64 = r.timings.frame_seconds(Role::renders).iter().sum();
     let rays: u64 = r.stats.shadow_rays.iter().sum();
     let mean_lights = r.stats.lights_active.iter().map(|&x| x as f64).sum::<f64>() / r.stats.lights_active.len().max(1) as f64;
     let mut s = String::new();
@@ -172,8 +160,10 @@ pub fn summary(p: &Played) -> String {
     ));
     if let Some(k) = r.reports.get("cluster_kmeans") {
         s.push_str(&format!(
-            "k-means: {} iterations, stopped: {}, converged: {}, final Σ D = {}\n",
-            k["iterations"], k["stop"], k["converged"], k["distance_sum"]
+            "k-means: {} iterations, stopped: {}, final Σ D = {:.3}\n",
+            k["iterations"],
+            k["stop"].as_str().unwrap_or("?"),
+            k["distance_sum"].as_f64().unwrap_or(f64::NAN)
         ));
     }
     if rays > 0 && shade > 0.0 {
@@ -191,8 +181,8 @@ pub fn summary(p: &Played) -> String {
 pub fn write_vem(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>> {
     create_dir(dir)?;
     let mut paths = Vec::new();
-    for t in 0..scene.file.environment.frame_count() {
-        let (map, _) = load_frame(&scene.file.environment, &scene.file.input, &scene.assets, t)?;
+    for t in 0..scene.frame_count {
+        let (map, _) = load_frame(&scene.environment, &scene.input, &scene.assets, t)?;
         let p = dir.join(format!("{t:04}.exr"));
         write_exr(&p, map.width, map.height, &map.texels)?;
         paths.push(p);

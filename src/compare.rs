@@ -3,23 +3,25 @@
 //! inconsistency and brightness, as tables, plots and preview strips.
 //!
 //! **Ground truth** is the `shade_reference` estimator (per-pixel importance sampling of
-//! each frame, `systems/shading/reference.rs`): the scene's variant named `reference` if it
-//! has one (its `shading` must be `Reference(..)`, its `seed` seeds it), else
-//! `Reference(spp: 1024, same_every_frame: true)` with the default schedule's seed; the
-//! `spp` can be overridden ([`CompareOptions::reference_spp`]). The `reference` variant is
-//! not scored as a method. Reference frames are cached in
+//! each frame, `systems/shading/reference.rs`): the scene's [`Scene::reference`] schedule
+//! (the variant named `reference`, else `Reference(spp: 1024)` with the default schedule's
+//! seed; `--reference-spp` overrides its `spp`). It is played through the schedule like any
+//! shading, with the metrics family's `record_reference` keeping each frame in memory
+//! ([`GroundTruth`]); it is not scored as a method. Its frames are cached in
 //! `<cache>/<hash>/NNNN.exr` (+ `NNNN-halfdiff.exr`, `NNNN.json`), keyed by a hash of the
 //! serialised camera, geometry, environment and reference parameters and of the bytes of
 //! every file they name, so repeated comparisons do not recompute them.
 //!
-//! **Methods** are played with [`app::play`] into `<out>/<variant>/` (EXR frames forced on)
-//! and read back frame by frame. Variants named `group@budget` (e.g. `is@64`, `is@128`)
-//! form one curve per group in `error_vs_time`; any other name is a point of its own.
+//! **Methods** are played with [`app::play`] into `<out>/<variant>/` (`run.json`; frame files
+//! only with [`CompareOptions::write_frames`]), and the metrics family's `measure` scores
+//! each frame in memory as it is rendered. Variants named `group@budget` (e.g. `is@64`,
+//! `is@128`) form one curve per group in `error_vs_time`; any other name is a point of its
+//! own.
 //!
-//! **Cost** of a method: `preprocess` = its preprocess systems other than the shared setup
-//! (`load_environment`, `load_geometry`, `build_bvh`, `trace_primary`, light files), i.e.
-//! sampling and clustering; `per frame` = its per-frame systems other than `write_frame`
-//! (activation and shading); `total = preprocess + Σ per frame`.
+//! **Cost** of a method: the systems whose [`Role`] is a method's cost — `preprocess` =
+//! sampling and clustering, `per frame` = activation, shadow reuse and shading — not the
+//! shared setup (environment, geometry, BVH, primary rays, light files), scoring or file
+//! writing; `total = preprocess + Σ per frame`.
 //!
 //! **Outputs** in `<out>/`: `report.md`, `report.csv` (one row per variant),
 //! `report-frames.csv` (one row per variant and frame), `report.json` (both),
@@ -32,28 +34,18 @@ mod report;
 
 pub use report::summary;
 
-use reference::{reference_pass, Truth};
-
 use crate::app::{self, PlayOptions};
 use crate::color::ToneMap;
-use crate::envmap::io::{decode_env, write_exr, DEFAULT_MAX_TEXELS};
-use crate::envmap::source::{load_frame, pattern_path};
-use crate::envmap::{Distribution2D, EnvMap};
-use crate::io::{create_dir, write_bytes_atomic};
-use crate::resources::{PrimaryHit, Resources};
-use crate::scene::{EnvironmentConfig, Format, GeometryConfig, Scene};
-use crate::schedule::System;
-use crate::systems::metrics::{brightness, inconsistency, intensity, FrameError, Intensity};
-use crate::systems::output::frame_path;
-use crate::systems::shading::{render_reference, ReferenceParams, ShadingConfig, PIXEL_FILTER};
-use crate::systems::{geometry::LoadGeometry, shading};
+use crate::io::create_dir;
+use crate::resources::GroundTruth;
+use crate::scene::{Format, Scene, Scoring};
+use crate::schedule::Role;
+use crate::systems::shading::ReferenceParams;
 use crate::{Error, Result};
 use glam::Vec3;
-use hecs::World;
 use serde::Serialize;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::Instant;
 
 /// Options of [`compare`].
 #[derive(Clone, Debug)]
@@ -64,10 +56,11 @@ pub struct CompareOptions {
     pub cache: Option<PathBuf>,
     /// Recompute the reference even if it is cached (the cache is then overwritten).
     pub no_cache: bool,
-    /// Samples per pixel of the reference, overriding the scene's.
-    pub reference_spp: Option<u32>,
     /// Compare only these variants (`default` names the file's schedule); default all.
     pub variants: Option<Vec<String>>,
+    /// Also write each method's frames (the scene's `output.formats`, EXR included) into
+    /// `<out>/<variant>/frames/`.
+    pub write_frames: bool,
     /// Number of frames shown in preview strips (evenly spaced, first and last included).
     pub previews: usize,
     /// Progress bars and one line per step on stderr.
@@ -76,7 +69,7 @@ pub struct CompareOptions {
 
 impl Default for CompareOptions {
     fn default() -> Self {
-        CompareOptions { out: None, cache: None, no_cache: false, reference_spp: None, variants: None, previews: 3, progress: false }
+        CompareOptions { out: None, cache: None, no_cache: false, variants: None, previews: 3, progress: false, write_frames: false }
     }
 }
 
@@ -211,9 +204,6 @@ pub struct VariantFrame {
     pub brightness: f64,
 }
 
-/// Systems whose time is shared by every method and not counted as its cost.
-const SHARED_SETUP: [&str; 6] = ["load_environment", "load_geometry", "build_bvh", "trace_primary", "save_lights", "load_lights"];
-
 /// Bump when the reference estimator changes, so old caches are not reused (2: the ray
 /// kernel of `accel::wide`, whose answers differ from obvhs's traversal at float edge cases).
 const REFERENCE_CACHE_VERSION: u32 = 2;
@@ -222,37 +212,23 @@ fn fail(message: impl Into<String>) -> Error {
     Error::System { system: "compare", message: message.into() }
 }
 
-/// How intensities are made from linear RGB.
-#[derive(Clone, Copy)]
-struct Look {
-    exposure: f32,
-    tone_map: ToneMap,
-}
-
-impl Look {
-    fn both(self, img: &[Vec3]) -> [Vec<f32>; 2] {
-        Intensity::BOTH.map(|i| intensity(img, i, self.exposure, self.tone_map))
-    }
-}
-
 /// Run every method of `scene` and the reference, score them and write the report files.
+/// The scene's overrides (`--reference-spp`) are already resolved into it.
 pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
     let out_dir = opts.out.clone().unwrap_or_else(|| app::default_out_dir(scene));
     create_dir(&out_dir)?;
-    let params = reference_params(scene, opts)?;
     let methods = method_names(scene, opts)?;
-    let look = Look { exposure: scene.file.output.exposure, tone_map: scene.file.output.tone_map };
-    let frames = scene.file.environment.frame_count();
+    let frames = scene.frame_count;
     let shown = preview_frames(frames, opts.previews);
-    let cache_root = opts.cache.clone().unwrap_or_else(|| out_dir.parent().unwrap_or(Path::new(".")).join(".reference-cache"));
-    let truth = reference_pass(scene, &params, &cache_root, opts, &shown, look)?;
+    let cache_root = opts.cache.clone().unwrap_or_else(|| out_dir.parent().unwrap_or(std::path::Path::new(".")).join(".reference-cache"));
+    let (truth, reference) = reference::reference_run(scene, &out_dir, &cache_root, opts, &shown)?;
     let mut variants = Vec::new();
-    let mut previews: Vec<(String, Vec<Vec<Vec3>>)> = vec![("reference".into(), truth.previews.clone())];
+    let mut previews: Vec<(String, Vec<Vec<Vec3>>)> = vec![("reference".into(), truth.previews.iter().map(|p| p.1.clone()).collect())];
     for (k, name) in methods.iter().enumerate() {
         if opts.progress {
             eprintln!("compare: variant `{name}` ({}/{})", k + 1, methods.len());
         }
-        let (summary, shots) = run_method(scene, name, &out_dir, &truth, opts, &shown, look)?;
+        let (summary, shots) = run_method(scene, name, &out_dir, &truth, opts, &shown)?;
         previews.push((name.clone(), shots));
         variants.push(summary);
     }
@@ -261,13 +237,13 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
         name: scene.name().to_string(),
         out_dir: out_dir.clone(),
         frames,
-        width: scene.file.camera.width,
-        height: scene.file.camera.height,
-        exposure: look.exposure,
-        tone_map: look.tone_map,
+        width: scene.camera.width,
+        height: scene.camera.height,
+        exposure: scene.output.exposure,
+        tone_map: scene.output.tone_map,
         surface_pixels: truth.mask.iter().filter(|&&m| m).count(),
         definitions: report::definitions(),
-        reference: truth.summary,
+        reference,
         variants,
         files: Vec::new(),
     };
@@ -275,37 +251,9 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
     Ok(report)
 }
 
-/// The ground truth's parameters: the `reference` variant's, else the defaults.
-fn reference_params(scene: &Scene, opts: &CompareOptions) -> Result<ReferenceParams> {
-    let mut p = ReferenceParams { spp: 1024, mis: false, same_every_frame: true, shadows: true, seed: scene.file.schedule.seed };
-    if let Some(v) = scene.file.variants.iter().find(|v| v.name == "reference") {
-        match v.schedule.shading {
-            ShadingConfig::Reference { spp, mis, same_every_frame, shadows } => {
-                p = ReferenceParams { spp, mis, same_every_frame, shadows, seed: v.schedule.seed }
-            }
-            _ => {
-                return Err(Error::value(
-                    &scene.path,
-                    "variants.reference.schedule.shading",
-                    "the variant named `reference` is ground truth: its shading must be `Reference(..)`",
-                ))
-            }
-        }
-    }
-    if let Some(spp) = opts.reference_spp {
-        if spp == 0 {
-            return Err(fail("--reference-spp must be ≥ 1"));
-        }
-        p.spp = spp;
-    }
-    Ok(p)
-}
-
 /// The methods to play: `default` and every variant but `reference`, or the chosen ones.
 fn method_names(scene: &Scene, opts: &CompareOptions) -> Result<Vec<String>> {
-    let all: Vec<String> = std::iter::once("default".to_string())
-        .chain(scene.file.variants.iter().map(|v| v.name.clone()).filter(|n| n != "reference"))
-        .collect();
+    let all: Vec<String> = scene.schedules.iter().map(|(n, _)| n.clone()).collect();
     match &opts.variants {
         None => Ok(all),
         Some(chosen) => {
@@ -340,78 +288,57 @@ fn dir_name(name: &str) -> String {
     name.chars().map(|c| if c.is_ascii_alphanumeric() || "._@-".contains(c) { c } else { '_' }).collect()
 }
 
-/// Play one method and score its frames against the reference.
+/// Play one method with every frame scored in memory against the reference.
 fn run_method(
     scene: &Scene,
     name: &str,
-    out_dir: &Path,
-    truth: &Truth,
+    out_dir: &std::path::Path,
+    truth: &Arc<GroundTruth>,
     opts: &CompareOptions,
     shown: &[u32],
-    look: Look,
 ) -> Result<(VariantSummary, Vec<Vec<Vec3>>)> {
     let mut s = scene.clone().with_variant(name)?;
-    if !s.file.output.formats.contains(&Format::Exr) {
-        s.file.output.formats.push(Format::Exr);
+    s.run.frames = 0..scene.frame_count;
+    s.run.scoring = Scoring::Measure { previews: shown.to_vec() };
+    if !opts.write_frames {
+        s.output.formats.clear();
+    } else if !s.output.formats.contains(&Format::Exr) {
+        s.output.formats.push(Format::Exr);
     }
     let schedule = s.schedule.clone();
     let dir = out_dir.join(dir_name(name));
-    let played = app::play(s, &PlayOptions { out: Some(dir.clone()), progress: opts.progress, ..Default::default() })?;
-    let r = &played.resources;
-    let shared = |n: &str| SHARED_SETUP.contains(&n);
-    let setup_seconds: f64 = r.timings.preprocess.iter().filter(|(n, _)| shared(n)).map(|(_, s)| s).sum();
-    let preprocess_seconds: f64 = r.timings.preprocess.iter().filter(|(n, _)| !shared(n)).map(|(_, s)| s).sum();
-    let frames = truth.intensities.len();
-    let mut frame_seconds = vec![0.0; frames];
-    for (sys, v) in &r.timings.per_frame {
-        if sys != "write_frame" {
-            for (k, s) in v.iter().enumerate().take(frames) {
-                frame_seconds[k] += s;
-            }
-        }
-    }
-    // Per-pixel shading has no lights (even where the schedule still activates some).
+    let played = app::play(s, &PlayOptions { out: Some(dir.clone()), progress: opts.progress, truth: Some(truth.clone()), reference_cache: None })?;
+    let r = played.resources;
+    let setup_seconds = r.timings.preprocess_seconds(|role| role == Role::Setup);
+    let preprocess_seconds = r.timings.preprocess_seconds(Role::is_method_cost);
+    let frame_seconds = r.timings.frame_seconds(Role::is_method_cost);
+    // Per-pixel shading has no lights.
     let lights = if schedule.shading.uses_lights() { r.stats.lights_active.clone() } else { Vec::new() };
     let rays = r.stats.shadow_rays.clone();
     let mut reports = serde_json::to_value(&r.reports).unwrap_or_default();
     if let Some(m) = reports.as_object_mut() {
         m.remove("plan");
     }
-    drop(played);
-    let n = truth.mask.len();
-    let mut per_frame: Vec<VariantFrame> = Vec::with_capacity(frames);
-    let mut shots = Vec::new();
-    let mut prev: Option<[Vec<f32>; 2]> = None;
-    for t in 0..frames {
-        let path = frame_path(&dir, t as u32, "exr");
-        let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-        let img = decode_env(&path, &bytes, DEFAULT_MAX_TEXELS)?;
-        if img.texels.len() != n {
-            return Err(fail(format!("{}: {}×{} pixels, the reference has {n}", path.display(), img.width, img.height)));
-        }
-        let x = look.both(&img.texels);
-        let refs = &truth.intensities[t];
-        let err = [0, 1].map(|k| FrameError::of(&x[k], &refs[k]));
-        if let (Some(px), Some(last)) = (&prev, per_frame.last_mut()) {
-            let r0 = &truth.intensities[t - 1];
-            last.e = Some([0, 1].map(|k| inconsistency(&px[k], &x[k], &r0[k], &refs[k])));
-        }
-        per_frame.push(VariantFrame {
-            frame: t as u32,
-            lights_alive: lights.get(t).copied(),
-            shadow_rays: rays.get(t).copied(),
-            seconds: frame_seconds[t],
-            rmse: err.map(|e| e.rmse),
-            rel_mse: err.map(|e| e.rel_mse),
-            e: None,
-            brightness: brightness(&x[0], &refs[0], Some(&truth.mask)),
-        });
-        if shown.contains(&(t as u32)) {
-            shots.push(img.texels);
-        }
-        prev = Some(x);
+    if r.scores.len() != truth.intensities.len() {
+        return Err(fail(format!("variant `{name}`: {} frames scored of {}", r.scores.len(), truth.intensities.len())));
     }
-    let f = frames.max(1) as f64;
+    let per_frame: Vec<VariantFrame> = r
+        .scores
+        .iter()
+        .enumerate()
+        .map(|(k, sc)| VariantFrame {
+            frame: sc.frame,
+            lights_alive: lights.get(k).copied(),
+            shadow_rays: rays.get(k).copied(),
+            seconds: frame_seconds.get(k).copied().unwrap_or(0.0),
+            rmse: sc.rmse,
+            rel_mse: sc.rel_mse,
+            e: sc.e,
+            brightness: sc.brightness,
+        })
+        .collect();
+    let shots = r.score_previews.into_iter().map(|p| p.1).collect();
+    let f = per_frame.len().max(1) as f64;
     let mean = |g: &dyn Fn(&VariantFrame) -> f64| per_frame.iter().map(g).sum::<f64>() / f;
     let pairs: Vec<[f64; 2]> = per_frame.iter().filter_map(|r| r.e).collect();
     let bright: Vec<f64> = per_frame.iter().map(|r| r.brightness).filter(|b| b.is_finite()).collect();

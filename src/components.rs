@@ -4,8 +4,9 @@
 //! - a **frame** of the VEM: [`EnvFrame`];
 //! - a **sample** drawn from a frame: [`Sample`] (+ [`ClusterId`] once clustered);
 //! - a **cluster** of samples: [`Cluster`];
-//! - a **light** made from samples: [`Light`], [`Lifetime`], optionally [`RadianceTrack`],
-//!   and [`Active`] while the current frame is inside its lifetime;
+//! - a **light** made from samples: [`Light`], [`Lifetime`], optionally [`RadianceTrack`];
+//!   the lights alive in the current frame are listed in
+//!   [`ActiveLights`](crate::resources::ActiveLights);
 //! - a **mesh** of the scene: [`MeshInstance`].
 //!
 //! hecs iterates entities in arbitrary order, so every kind that is summed or written
@@ -28,7 +29,9 @@ pub struct EnvFrame {
 /// One importance sample of one frame: a candidate virtual directional light (paper §3.1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sample {
-    /// Stable id: `frame · samples_per_frame + index`, unique over the sequence.
+    /// Stable id `frame · N + k`, `N` the sampler's samples per frame
+    /// (`SamplerConfig::samples_per_frame`) and `k < N` the sample's index in its frame:
+    /// unique over the sequence, and `id / N` is the frame. Every sampler keeps this rule.
     pub id: u32,
     /// Frame the sample was drawn from.
     pub frame: u32,
@@ -71,6 +74,8 @@ pub struct Light {
     /// Radiance weight in the units of [`Sample::weight`], used in every frame of the
     /// lifetime unless the light has a [`RadianceTrack`].
     pub radiance: Vec3,
+    /// Number of samples the light was made from (≥ 1).
+    pub members: u32,
 }
 
 /// The frames a light lives in, inclusive: `start ≤ t ≤ end`.
@@ -100,10 +105,6 @@ impl Lifetime {
 /// [`Light::radiance`] (used by the per-frame radiance mode of clustering).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RadianceTrack(pub Vec<Vec3>);
-
-/// Marker: the light is alive in the current frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Active;
 
 /// One geometry entry of the scene.
 #[derive(Clone, Debug)]

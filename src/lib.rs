@@ -16,7 +16,7 @@
 //! - [`systems`]: the systems themselves, one folder per family (see `systems/mod.rs`);
 //! - [`app`]: `play`, `plan` and `vem`, the entry points the CLI calls.
 //!
-//! Conventions (lat-long mapping, pdfs, camera) are those of `DESIGN.md` §3.
+//! Conventions (lat-long mapping, pdfs, camera) are set out in `docs/design.md`.
 #![warn(missing_docs)]
 
 pub mod accel;
@@ -33,6 +33,7 @@ pub mod resources;
 pub mod rng;
 pub mod scene;
 pub mod schedule;
+pub mod scoring;
 
 #[path = "../systems/mod.rs"]
 pub mod systems;

@@ -3,7 +3,7 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use dibl_ecs::app::{self, PlayOptions};
-use dibl_ecs::scene::Scene;
+use dibl_ecs::scene::{Overrides, Scene};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -46,6 +46,15 @@ enum Command {
         /// Variant to plan.
         #[arg(long)]
         variant: Option<String>,
+        /// Plan only frames A..B (B exclusive).
+        #[arg(long, value_parser = parse_range)]
+        frames: Option<std::ops::Range<u32>>,
+        /// Plan with lights from a saved light file.
+        #[arg(long)]
+        lights: Option<PathBuf>,
+        /// Plan without shadow reuse.
+        #[arg(long)]
+        no_reuse: bool,
     },
     /// Play every schedule of a scene (default and variants) and score each against ground
     /// truth: report.md/csv/json, error_vs_time and inconsistency plots, preview strips.
@@ -70,6 +79,9 @@ enum Command {
         /// Frames shown in the side-by-side preview strips.
         #[arg(long, default_value_t = 3)]
         previews: usize,
+        /// Also write each method's frames into <out>/<variant>/frames/.
+        #[arg(long)]
+        write_frames: bool,
     },
     /// Write the scene's video environment map frames as EXR files.
     Vem {
@@ -88,41 +100,40 @@ fn parse_range(s: &str) -> std::result::Result<std::ops::Range<u32>, String> {
     Ok(a..b)
 }
 
-fn load(scene: Option<&Path>, variant: Option<&str>) -> Result<Scene> {
+/// Load a scene (the built-in one without a path) and apply the command line's choices once.
+fn load(scene: Option<&Path>, overrides: &Overrides) -> Result<Scene> {
     let s = match scene {
         Some(p) => Scene::load(p)?,
         None => Scene::embedded()?,
     };
-    Ok(match variant {
-        Some(v) => s.with_variant(v)?,
-        None => s,
-    })
+    Ok(s.resolve(overrides)?)
 }
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Play { scene, out, variant, frames, lights, no_reuse, plan } => {
-            let s = load(scene.as_deref(), variant.as_deref())?;
-            let opts = PlayOptions { out, frames, progress: true, lights, no_reuse };
+            let s = load(scene.as_deref(), &Overrides { variant, frames, lights, no_reuse, reference_spp: None })?;
             if plan {
-                print!("{}", app::plan(&s, &opts));
+                print!("{}", app::plan(&s));
                 return Ok(());
             }
             let name = s.path.display().to_string();
-            let played = app::play(s, &opts).with_context(|| format!("playing {name}"))?;
+            let played = app::play(s, &PlayOptions { out, progress: true, ..Default::default() }).with_context(|| format!("playing {name}"))?;
             print!("{}", app::summary(&played));
             println!("frames: {}", played.out_dir.join("frames").display());
         }
-        Command::Plan { scene, variant } => print!("{}", app::plan(&load(scene.as_deref(), variant.as_deref())?, &PlayOptions::default())),
-        Command::Compare { scene, out, cache, no_cache, reference_spp, variants, previews } => {
-            let s = load(scene.as_deref(), None)?;
-            let opts = dibl_ecs::compare::CompareOptions { out, cache, no_cache, reference_spp, variants, previews, progress: true };
+        Command::Plan { scene, variant, frames, lights, no_reuse } => {
+            print!("{}", app::plan(&load(scene.as_deref(), &Overrides { variant, frames, lights, no_reuse, reference_spp: None })?))
+        }
+        Command::Compare { scene, out, cache, no_cache, reference_spp, variants, previews, write_frames } => {
+            let s = load(scene.as_deref(), &Overrides { reference_spp, ..Default::default() })?;
+            let opts = dibl_ecs::compare::CompareOptions { out, cache, no_cache, variants, previews, progress: true, write_frames };
             let r = dibl_ecs::compare::compare(&s, &opts)?;
             print!("{}", dibl_ecs::compare::summary(&r));
             println!("report: {}", r.out_dir.join("report.md").display());
         }
         Command::Vem { scene, out } => {
-            let s = load(scene.as_deref(), None)?;
+            let s = load(scene.as_deref(), &Overrides::default())?;
             let paths = app::write_vem(&s, &out)?;
             println!("wrote {} frames to {}", paths.len(), out.display());
         }

@@ -5,6 +5,8 @@
 use crate::accel::Accel;
 use crate::camera::Camera;
 use crate::scene::Scene;
+use crate::schedule::Role;
+pub use crate::scoring::{FrameScore, GroundTruth, ReferenceCache};
 use glam::{Vec3, Vec3A};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -44,17 +46,27 @@ pub struct Resources {
     pub reports: BTreeMap<String, serde_json::Value>,
     /// Files written, in order.
     pub written: Vec<PathBuf>,
+    /// Where `shade_reference` reads and writes cached frames (`compare` sets it).
+    pub reference_cache: Option<ReferenceCache>,
+    /// Half the difference of the current frame's two half-sample estimates, from shaders
+    /// that estimate their own noise (`shade_reference`).
+    pub half_diff: Option<Vec<Vec3>>,
+    /// The reference: kept by `record_reference`, or given for `measure` to score against.
+    pub truth: Option<Arc<GroundTruth>>,
+    /// Scores of the frames rendered so far (`measure`).
+    pub scores: Vec<FrameScore>,
+    /// `(frame, linear RGB)` of the rendered preview frames (`measure`).
+    pub score_previews: Vec<(u32, Vec<Vec3>)>,
 }
 
 impl Resources {
-    /// Resources for `scene`, writing to `out_dir`, rendering every frame.
+    /// Resources for `scene`, writing to `out_dir`, rendering the scene's frames.
     pub fn new(scene: Arc<Scene>, out_dir: PathBuf) -> Resources {
-        let camera = Camera::new(&scene.file.camera);
-        let frame_count = scene.file.environment.frame_count();
+        let camera = Camera::new(&scene.camera);
         Resources {
             camera,
-            frame_count,
-            frames: 0..frame_count,
+            frame_count: scene.frame_count,
+            frames: scene.run.frames.clone(),
             frame: 0,
             out_dir,
             accel: None,
@@ -67,6 +79,11 @@ impl Resources {
             timings: Timings::default(),
             reports: BTreeMap::new(),
             written: Vec::new(),
+            reference_cache: None,
+            half_diff: None,
+            truth: None,
+            scores: Vec::new(),
+            score_previews: Vec::new(),
             scene,
         }
     }
@@ -209,11 +226,32 @@ pub struct Timings {
     pub per_frame: BTreeMap<String, Vec<f64>>,
     /// `(system, seconds)` of the finish stage.
     pub finish: Vec<(String, f64)>,
+    /// The role of every system that ran.
+    pub roles: BTreeMap<String, Role>,
 }
 
 impl Timings {
-    /// Total seconds of `system` in the per-frame stage.
-    pub fn per_frame_of(&self, system: &str) -> f64 {
-        self.per_frame.get(system).map(|v| v.iter().sum()).unwrap_or(0.0)
+    fn role_of(&self, system: &str) -> Option<Role> {
+        self.roles.get(system).copied()
+    }
+
+    /// Seconds of the preprocess systems whose role passes `keep`.
+    pub fn preprocess_seconds(&self, keep: impl Fn(Role) -> bool) -> f64 {
+        self.preprocess.iter().filter(|(n, _)| self.role_of(n).is_some_and(&keep)).map(|(_, s)| s).sum()
+    }
+
+    /// Seconds of each rendered frame (in run order) summed over the per-frame systems
+    /// whose role passes `keep`.
+    pub fn frame_seconds(&self, keep: impl Fn(Role) -> bool) -> Vec<f64> {
+        let mut out: Vec<f64> = Vec::new();
+        for (name, v) in &self.per_frame {
+            if self.role_of(name).is_some_and(&keep) {
+                out.resize(out.len().max(v.len()), 0.0);
+                for (o, s) in out.iter_mut().zip(v) {
+                    *o += s;
+                }
+            }
+        }
+        out
     }
 }

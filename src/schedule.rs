@@ -5,18 +5,98 @@
 use crate::resources::Resources;
 use crate::Result;
 use hecs::World;
+use serde::Serialize;
 use std::time::Instant;
 
 /// A system: one job over the world and the resources.
 pub trait System: Send {
     /// Name as printed in the plan and in `run.json` (e.g. `sample_importance`).
     fn name(&self) -> &'static str;
-    /// Parameters, one line, as printed in the plan (e.g. `samples=128 xi=Independent`).
-    fn params(&self) -> String {
-        String::new()
+    /// What the system is for; the framework (costs in `compare`, rays per second in the
+    /// summary) asks this instead of comparing names.
+    fn role(&self) -> Role;
+    /// Parameters as data: the system's own serde parameter type, serialised (an object
+    /// becomes `k=v` pairs in the plan), or a short description. Recorded in `run.json`.
+    fn params(&self) -> serde_json::Value {
+        serde_json::Value::Null
     }
     /// Run once (preprocess and finish stages) or once per frame `res.frame` (per-frame stage).
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()>;
+}
+
+/// The serialised form of a system's parameter type, for [`System::params`].
+pub fn params_of(p: &impl Serialize) -> serde_json::Value {
+    serde_json::to_value(p).unwrap_or(serde_json::Value::Null)
+}
+
+/// What a system is for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// Loads or builds what every method of a scene shares: environment frames, meshes,
+    /// the BVH, primary hits, lights from a file. Not counted as a method's cost.
+    Setup,
+    /// Draws samples from the environment frames.
+    Sampler,
+    /// Turns samples into lights.
+    Clusterer,
+    /// Selects the lights alive in the current frame.
+    Activation,
+    /// Shadow tests made ahead of shading (counted with shading).
+    Visibility,
+    /// Shades the current frame into the framebuffer.
+    Shader,
+    /// Scores frames against ground truth.
+    Metrics,
+    /// Writes files.
+    Output,
+}
+
+impl Role {
+    /// True for the work a method is charged for in `compare`: sampling, clustering,
+    /// activation and shading; not the shared setup, scoring or file writing.
+    pub fn is_method_cost(self) -> bool {
+        !matches!(self, Role::Setup | Role::Metrics | Role::Output)
+    }
+
+    /// True for the systems that trace shadow rays and shade (the rays-per-second line).
+    pub fn renders(self) -> bool {
+        matches!(self, Role::Visibility | Role::Shader)
+    }
+}
+
+/// Parameters as one line: an object's `k=v` pairs in order, a string as it is.
+pub fn params_line(p: &serde_json::Value) -> String {
+    fn value(v: &serde_json::Value) -> String {
+        match v {
+            serde_json::Value::String(s) => s.clone(),
+            serde_json::Value::Null => "None".into(),
+            // An enum variant with data serialises as {"Variant": {..}}.
+            serde_json::Value::Object(m) if m.len() == 1 => {
+                let (k, inner) = m.iter().next().map(|(k, v)| (k.clone(), v)).unwrap_or_default();
+                format!("{k}({})", params_line(inner).replace(' ', ", "))
+            }
+            other => other.to_string(),
+        }
+    }
+    match p {
+        serde_json::Value::Object(m) => m.iter().map(|(k, v)| format!("{k}={}", value(v))).collect::<Vec<_>>().join(" "),
+        serde_json::Value::Null => String::new(),
+        other => value(other),
+    }
+}
+
+/// One scheduled system, as `run.json` records it.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct PlanEntry {
+    /// `preprocess`, `per_frame` or `finish`.
+    pub stage: String,
+    /// The system's name.
+    pub system: String,
+    /// What it is for.
+    pub role: Role,
+    /// Its parameters ([`System::params`]).
+    pub params: serde_json::Value,
 }
 
 /// When a system runs.
@@ -70,12 +150,13 @@ impl Schedule {
         }
     }
 
-    /// Every scheduled system as `(stage, name, parameters)`, in run order; stages are
-    /// named `preprocess`, `per_frame`, `finish` (as in `run.json`).
-    pub fn entries(&self) -> Vec<(String, String, String)> {
+    /// Every scheduled system in run order, as recorded in `run.json`.
+    pub fn entries(&self) -> Vec<PlanEntry> {
         [("preprocess", &self.preprocess), ("per_frame", &self.per_frame), ("finish", &self.finish)]
             .iter()
-            .flat_map(|(stage, systems)| systems.iter().map(move |s| (stage.to_string(), s.name().to_string(), s.params())))
+            .flat_map(|(stage, systems)| {
+                systems.iter().map(move |s| PlanEntry { stage: stage.to_string(), system: s.name().to_string(), role: s.role(), params: s.params() })
+            })
             .collect()
     }
 
@@ -89,7 +170,7 @@ impl Schedule {
                 out.push_str("  (none)\n");
             }
             for s in systems {
-                out.push_str(&format!("  {:<20} {}\n", s.name(), s.params()));
+                out.push_str(&format!("  {:<20} {}\n", s.name(), params_line(&s.params())));
             }
         }
         if !self.left_out.is_empty() {
@@ -113,6 +194,7 @@ impl Schedule {
             let t0 = Instant::now();
             s.run(world, res)?;
             res.timings.preprocess.push((s.name().to_string(), t0.elapsed().as_secs_f64()));
+            res.timings.roles.insert(s.name().to_string(), s.role());
         }
         Ok(())
     }
@@ -124,6 +206,7 @@ impl Schedule {
             let t0 = Instant::now();
             s.run(world, res)?;
             res.timings.per_frame.entry(s.name().to_string()).or_default().push(t0.elapsed().as_secs_f64());
+            res.timings.roles.insert(s.name().to_string(), s.role());
         }
         Ok(())
     }
@@ -134,6 +217,7 @@ impl Schedule {
             let t0 = Instant::now();
             s.run(world, res)?;
             res.timings.finish.push((s.name().to_string(), t0.elapsed().as_secs_f64()));
+            res.timings.roles.insert(s.name().to_string(), s.role());
         }
         Ok(())
     }

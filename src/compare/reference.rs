@@ -1,133 +1,66 @@
-//! The reference pass of `compare`: render every ground-truth frame, or read it from the
-//! on-disk cache keyed by a hash of everything that changes its pixels, and measure the
-//! reference's own noise.
+//! The reference run of `compare`: ground truth played through the schedule like any
+//! shading, each frame rendered or read from the on-disk cache keyed by a hash of
+//! everything that changes its pixels, and kept in memory with its own noise.
 
 use super::*;
+use crate::resources::ReferenceCache;
+use crate::scene::{EnvironmentConfig, GeometryConfig};
+use crate::envmap::source::pattern_path;
+use crate::io::write_bytes_atomic;
+use crate::systems::shading::{ShadingConfig, PIXEL_FILTER};
+use std::path::Path;
 
-/// Reference intensities kept for scoring the methods, plus what the report needs.
-pub(super) struct Truth {
-    pub(super) summary: ReferenceSummary,
-    /// Per frame: [linear, display] intensities.
-    pub(super) intensities: Vec<[Vec<f32>; 2]>,
-    /// Linear RGB of the preview frames.
-    pub(super) previews: Vec<Vec<Vec3>>,
-    /// Pixels that see geometry.
-    pub(super) mask: Vec<bool>,
-}
-
-/// Per-frame reference statistics stored beside the cached images.
-#[derive(Serialize, serde::Deserialize)]
-struct CachedFrame {
-    seconds: f64,
-    shadow_rays: u64,
-}
-
-/// Render (or read from the cache) every reference frame and measure its own noise.
-pub(super) fn reference_pass(
+/// Play the scene's reference schedule over every frame (frames from the cache where they
+/// are there) and return what `measure` scores against, with the report's summary of it.
+pub(super) fn reference_run(
     scene: &Scene,
-    p: &ReferenceParams,
+    out_dir: &Path,
     cache_root: &Path,
     opts: &CompareOptions,
     shown: &[u32],
-    look: Look,
-) -> Result<Truth> {
-    let key = cache_key(scene, p)?;
+) -> Result<(Arc<GroundTruth>, ReferenceSummary)> {
+    let mut s = scene.clone().with_variant("reference")?;
+    let ShadingConfig::Reference(config) = s.schedule.shading else {
+        return Err(fail("the reference schedule's shading is not a Reference"));
+    };
+    let params = ReferenceParams { config, seed: s.schedule.seed };
+    let key = cache_key(scene, &params)?;
     let dir = cache_root.join(format!("{:016x}", fnv1a(key.as_bytes())));
     create_dir(&dir)?;
     write_bytes_atomic(&dir.join("key.json"), key.as_bytes())?;
-    // The G-buffer and BVH, as `play` makes them.
-    let mut world = World::new();
-    let mut res = Resources::new(Arc::new(scene.clone()), dir.clone());
-    if !scene.file.geometry.is_empty() {
-        for s in [&mut LoadGeometry as &mut dyn System, &mut shading::BuildBvh] {
-            s.run(&mut world, &mut res)?;
-        }
+    s.run.frames = 0..scene.frame_count;
+    s.run.scoring = Scoring::Record { previews: shown.to_vec() };
+    s.output.formats.clear();
+    if opts.progress {
+        eprintln!("compare: reference ({} spp, {} frames)", config.spp, scene.frame_count);
     }
-    shading::TracePrimary.run(&mut world, &mut res)?;
-    let gbuffer = res.gbuffer.take().ok_or_else(|| fail("trace_primary made no G-buffer"))?;
-    let mask: Vec<bool> = gbuffer.pixels.iter().map(|h| matches!(h, PrimaryHit::Hit { .. })).collect();
-    let (w, n) = (res.camera.width as usize, res.camera.pixel_count());
-    let frames = scene.file.environment.frame_count();
-    let bar = app::frames_bar(opts.progress, frames, "reference");
-    let mut summary = ReferenceSummary {
-        params: *p,
+    let cache = ReferenceCache::new(dir.clone(), opts.no_cache);
+    let played = app::play(s, &PlayOptions { out: Some(out_dir.join("reference")), progress: opts.progress, truth: None, reference_cache: Some(cache) })?;
+    let mut res = played.resources;
+    let truth = res.truth.take().ok_or_else(|| fail("the reference run recorded nothing"))?;
+    let log = res.reference_cache.take().map(|c| c.log).unwrap_or_default();
+    if log.len() != truth.noise.len() {
+        return Err(fail(format!("{} reference frames logged, {} recorded", log.len(), truth.noise.len())));
+    }
+    let per_frame: Vec<ReferenceFrame> = log
+        .iter()
+        .zip(&truth.noise)
+        .map(|(l, n)| ReferenceFrame { frame: l.frame, seconds: l.seconds, cached: l.cached, shadow_rays: l.shadow_rays, noise_rmse: n.rmse, noise_e: n.e })
+        .collect();
+    let f = per_frame.len().max(1) as f64;
+    let pairs: Vec<[f64; 2]> = per_frame.iter().filter_map(|r| r.noise_e).collect();
+    let summary = ReferenceSummary {
+        params,
         pixel_filter: PIXEL_FILTER.into(),
-        cache_dir: dir.clone(),
-        frames_rendered: 0,
-        seconds: 0.0,
-        shadow_rays: 0,
-        noise_rmse: [0.0; 2],
-        noise_e: [0.0; 2],
-        per_frame: Vec::new(),
+        cache_dir: dir,
+        frames_rendered: log.iter().filter(|l| !l.cached).count() as u32,
+        seconds: log.iter().map(|l| l.seconds).sum(),
+        shadow_rays: log.iter().map(|l| l.shadow_rays).sum(),
+        noise_rmse: [0, 1].map(|k| per_frame.iter().map(|r| r.noise_rmse[k]).sum::<f64>() / f),
+        noise_e: mean_pairs(&pairs),
+        per_frame,
     };
-    let (mut intensities, mut previews) = (Vec::new(), Vec::new());
-    let mut prev_d: Option<[Vec<f32>; 2]> = None;
-    for t in 0..frames {
-        let (mean_p, diff_p, stats_p) =
-            (dir.join(format!("{t:04}.exr")), dir.join(format!("{t:04}-halfdiff.exr")), dir.join(format!("{t:04}.json")));
-        let cached = if opts.no_cache { None } else { read_cached(&mean_p, &diff_p, &stats_p, n) };
-        let (mean, diff, stats, was_cached) = match cached {
-            Some((m, d, s)) => (m, d, s, true),
-            None => {
-                let env = load_frame(&scene.file.environment, &scene.file.input, &scene.assets, t)?.0;
-                let t0 = Instant::now();
-                let dist = Distribution2D::new(&env);
-                let img = render_reference(&gbuffer, &env, &dist, res.accel.as_ref(), w, p, t);
-                let stats = CachedFrame { seconds: t0.elapsed().as_secs_f64(), shadow_rays: img.shadow_rays };
-                write_exr(&mean_p, w, n / w.max(1), &img.mean)?;
-                write_exr(&diff_p, w, n / w.max(1), &img.half_diff)?;
-                write_bytes_atomic(&stats_p, &serde_json::to_vec(&stats).map_err(|e| fail(e.to_string()))?)?;
-                summary.frames_rendered += 1;
-                (img.mean, img.half_diff, stats, false)
-            }
-        };
-        // Own noise from the half-sample estimates A = F + D, B = F − D, per intensity.
-        let a: Vec<Vec3> = mean.iter().zip(&diff).map(|(f, d)| *f + *d).collect();
-        let b: Vec<Vec3> = mean.iter().zip(&diff).map(|(f, d)| *f - *d).collect();
-        let (ia, ib) = (look.both(&a), look.both(&b));
-        let d: [Vec<f32>; 2] = [0, 1].map(|k| ia[k].iter().zip(&ib[k]).map(|(x, y)| 0.5 * (x - y)).collect());
-        let noise_rmse = [0, 1].map(|k| (d[k].iter().map(|&x| x as f64 * x as f64).sum::<f64>() / n.max(1) as f64).sqrt());
-        if let Some(pd) = &prev_d {
-            let e = [0, 1].map(|k| inconsistency(&pd[k], &d[k], &vec![0.0; n], &vec![0.0; n]));
-            if let Some(last) = summary.per_frame.last_mut() {
-                last.noise_e = Some(e);
-            }
-        }
-        prev_d = Some(d);
-        summary.seconds += stats.seconds;
-        summary.shadow_rays += stats.shadow_rays;
-        summary.per_frame.push(ReferenceFrame {
-            frame: t,
-            seconds: stats.seconds,
-            cached: was_cached,
-            shadow_rays: stats.shadow_rays,
-            noise_rmse,
-            noise_e: None,
-        });
-        if shown.contains(&t) {
-            previews.push(mean.clone());
-        }
-        intensities.push(look.both(&mean));
-        if let Some(b) = &bar {
-            b.inc(1);
-        }
-    }
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
-    let f = summary.per_frame.len().max(1) as f64;
-    summary.noise_rmse = [0, 1].map(|k| summary.per_frame.iter().map(|r| r.noise_rmse[k]).sum::<f64>() / f);
-    let pairs: Vec<[f64; 2]> = summary.per_frame.iter().filter_map(|r| r.noise_e).collect();
-    summary.noise_e = mean_pairs(&pairs);
-    Ok(Truth { summary, intensities, previews, mask })
-}
-
-/// A cached reference frame, if all three files are there and the images have `n` pixels.
-fn read_cached(mean: &Path, diff: &Path, stats: &Path, n: usize) -> Option<(Vec<Vec3>, Vec<Vec3>, CachedFrame)> {
-    let read =
-        |p: &Path| -> Option<EnvMap> { decode_env(p, &std::fs::read(p).ok()?, DEFAULT_MAX_TEXELS).ok().filter(|m| m.texels.len() == n) };
-    let s: CachedFrame = serde_json::from_slice(&std::fs::read(stats).ok()?).ok()?;
-    Some((read(mean)?.texels, read(diff)?.texels, s))
+    Ok((truth, summary))
 }
 
 /// The text whose hash names a reference: everything that changes its pixels.
@@ -143,7 +76,7 @@ fn cache_key(scene: &Scene, p: &ReferenceParams) -> Result<String> {
         files: Vec<(String, String)>,
     }
     let mut names: Vec<String> = Vec::new();
-    for g in &scene.file.geometry {
+    for g in &scene.geometry {
         if let GeometryConfig::Obj { path, .. } = g {
             names.push(path.clone());
             // The MTL files it names change its albedo.
@@ -154,7 +87,7 @@ fn cache_key(scene: &Scene, p: &ReferenceParams) -> Result<String> {
             }
         }
     }
-    match &scene.file.environment {
+    match &scene.environment {
         EnvironmentConfig::Sequence { pattern, start, end } => names.extend((*start..=*end).map(|n| pattern_path(pattern, n))),
         EnvironmentConfig::Static { path } | EnvironmentConfig::Rotating { path, .. } => names.push(path.clone()),
         _ => {}
@@ -165,10 +98,10 @@ fn cache_key(scene: &Scene, p: &ReferenceParams) -> Result<String> {
         .collect::<Result<Vec<_>>>()?;
     let key = Key {
         version: REFERENCE_CACHE_VERSION,
-        camera: &scene.file.camera,
-        geometry: &scene.file.geometry,
-        environment: &scene.file.environment,
-        input: &scene.file.input,
+        camera: &scene.camera,
+        geometry: &scene.geometry,
+        environment: &scene.environment,
+        input: &scene.input,
         params: p,
         files,
     };

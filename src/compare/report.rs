@@ -61,9 +61,9 @@ pub fn summary(r: &CompareReport) -> String {
     let _ = writeln!(
         s,
         "Reference: per-pixel importance sampling, {} spp, mis {}, {} random numbers in every frame, seed {}; pixel filter: {}. It took {} s to render ({} shadow rays); {} of its {} frames were rendered in this run, the others read from the cache `{}`.\n",
-        p.spp,
-        p.mis,
-        if p.same_every_frame { "the same" } else { "fresh" },
+        p.config.spp,
+        p.config.mis,
+        if p.config.same_every_frame { "the same" } else { "fresh" },
         p.seed,
         r.reference.pixel_filter,
         f(r.reference.seconds),

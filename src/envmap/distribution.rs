@@ -133,6 +133,13 @@ impl Distribution2D {
         !(self.integral() > 0.0)
     }
 
+    /// Probability that [`Distribution2D::sample`] lands in texel `(i, j)`; the texels'
+    /// probabilities sum to 1 (0 for an all-black frame).
+    pub fn texel_probability(&self, i: usize, j: usize) -> f64 {
+        let bin = |d: &Distribution1D, k: usize| if d.integral > 0.0 { d.func[k] / (d.integral * d.len() as f64) } else { 0.0 };
+        bin(&self.marginal, j) * bin(&self.rows[j], i)
+    }
+
     /// Draw a direction from `ξ ∈ [0, 1)²`. `None` only for an all-black frame.
     pub fn sample(&self, xi: (f64, f64)) -> Option<EnvSample> {
         if self.is_black() {

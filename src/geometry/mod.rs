@@ -80,7 +80,7 @@ impl Mesh {
 pub fn load(g: &GeometryConfig, assets: &Assets) -> Result<(Mesh, usize)> {
     let mut mesh = match g {
         GeometryConfig::Obj { path, albedo, scale, translate, smooth } => {
-            obj::load(assets, path, albedo.map(Vec3::from), *scale, Vec3::from(*translate), *smooth)?
+            obj::load(assets, path, albedo.map(|a| Vec3::from(a.0)), *scale, Vec3::from(*translate), *smooth)?
         }
         GeometryConfig::Plane { center, normal, size, albedo } => {
             primitives::plane(Vec3::from(*center), Vec3::from(*normal), *size, Vec3::from(*albedo))

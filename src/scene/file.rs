@@ -77,7 +77,7 @@ pub enum GeometryConfig {
         path: String,
         /// Overrides every material's `Kd`.
         #[serde(default)]
-        albedo: Option<V3>,
+        albedo: Option<Albedo>,
         /// Uniform scale applied first.
         #[serde(default = "one")]
         scale: f32,
@@ -132,6 +132,12 @@ pub enum GeometryConfig {
         albedo: V3,
     },
 }
+
+/// An albedo inside an `Option`, written `Some((r, g, b))`. (A newtype, so that the
+/// scene syntax's unwrapped variant newtypes, see [`parse_ron`](super::parse_ron), do not
+/// take the tuple's own parentheses for the `Some`'s.)
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Albedo(pub V3);
 
 fn one() -> f32 {
     1.0

@@ -8,7 +8,9 @@
 pub mod file;
 pub mod validate;
 
+use crate::systems::shading::{Reference, ShadingConfig};
 use crate::{Error, Result};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 pub use file::*;
@@ -57,19 +59,88 @@ impl Assets {
     }
 }
 
-/// A scene that parsed and validated, with one schedule selected.
+/// A scene that parsed and validated, with one schedule selected and the run's command-line
+/// choices resolved ([`Scene::resolve`]). Systems read only this: the raw [`SceneFile`]
+/// does not travel past validation.
 #[derive(Clone, Debug)]
 pub struct Scene {
     /// The scene file (or `<built-in>/sun-sky.ron`).
     pub path: PathBuf,
     /// Where the files it names are read from.
     pub assets: Assets,
-    /// The parsed file, every value in range.
-    pub file: SceneFile,
-    /// Name of the selected variant (`default` for the file's `schedule`).
+    /// The scene's name.
+    pub name: String,
+    /// The pinhole camera.
+    pub camera: CameraConfig,
+    /// Meshes and primitives.
+    pub geometry: Vec<GeometryConfig>,
+    /// The video environment map.
+    pub environment: EnvironmentConfig,
+    /// What is written and how previews look.
+    pub output: OutputConfig,
+    /// Limits and policies for input files.
+    pub input: InputConfig,
+    /// Frames of the VEM.
+    pub frame_count: u32,
+    /// Every method schedule of the file by name: `default` (the file's `schedule`) first,
+    /// then the variants in file order, except `reference`.
+    pub schedules: Vec<(String, ScheduleConfig)>,
+    /// Ground truth for `compare`: the variant named `reference` (its shading is a
+    /// `Reference`), else `Reference(spp: 1024)` with the default schedule's seed.
+    pub reference: ScheduleConfig,
+    /// Name of the selected schedule (`default`, a variant, or `reference`).
     pub variant: String,
     /// The selected schedule.
     pub schedule: ScheduleConfig,
+    /// What this run renders and how.
+    pub run: RunSettings,
+}
+
+/// The choices of a run that are not part of the scene file, resolved and checked.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSettings {
+    /// Frames rendered, `[start, end)` inside the VEM.
+    pub frames: Range<u32>,
+    /// Take the lights from this file (`play --lights`) instead of sampling and clustering.
+    pub lights: Option<PathBuf>,
+    /// Reuse persistent lights' shadow tests across frames (`cache_visibility`); off only to
+    /// measure what the reuse saves (`play --no-reuse`).
+    pub reuse_visibility: bool,
+    /// Whether frames are scored in memory as they are rendered (`compare`).
+    pub scoring: Scoring,
+}
+
+/// How a run's frames are scored (by the metrics family), set by `compare`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum Scoring {
+    /// Not scored.
+    #[default]
+    None,
+    /// The run is ground truth: its frames are kept as the reference (`record_reference`).
+    Record {
+        /// Frames whose linear images are kept for the preview strips.
+        previews: Vec<u32>,
+    },
+    /// The run is a method: each frame is scored against the reference (`measure`).
+    Measure {
+        /// Frames whose linear images are kept for the preview strips.
+        previews: Vec<u32>,
+    },
+}
+
+/// Command-line choices, applied to a scene once by [`Scene::resolve`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Overrides {
+    /// `--variant NAME` (`default` is the file's schedule, `reference` the ground truth).
+    pub variant: Option<String>,
+    /// `--frames A..B`.
+    pub frames: Option<Range<u32>>,
+    /// `--lights FILE`.
+    pub lights: Option<PathBuf>,
+    /// `--no-reuse`.
+    pub no_reuse: bool,
+    /// `--reference-spp N`: the reference's samples per pixel.
+    pub reference_spp: Option<u32>,
 }
 
 impl Scene {
@@ -87,31 +158,115 @@ impl Scene {
 
     /// Parse and validate scene text; `path` names it in errors.
     pub fn parse(text: &str, path: &Path, assets: Assets) -> Result<Scene> {
-        let file: SceneFile =
-            ron::Options::default().from_str(text).map_err(|e| Error::SceneSyntax { path: path.to_path_buf(), message: e.to_string() })?;
+        let file: SceneFile = parse_ron(text).map_err(|e| Error::SceneSyntax { path: path.to_path_buf(), message: e.to_string() })?;
         validate::validate(&file).map_err(|(field, message)| Error::value(path, field, message))?;
-        let schedule = file.schedule.clone();
-        Ok(Scene { path: path.to_path_buf(), assets, file, variant: "default".into(), schedule })
+        let frame_count = file.environment.frame_count();
+        let mut reference = None;
+        let mut schedules = vec![("default".to_string(), file.schedule.clone())];
+        for (k, v) in file.variants.iter().enumerate() {
+            if v.name == "reference" {
+                if v.schedule.shading.samples_per_pixel().is_none() {
+                    return Err(Error::value(
+                        path,
+                        format!("variants[{k}].schedule.shading"),
+                        "the variant named `reference` is ground truth: its shading must be `Reference(..)`",
+                    ));
+                }
+                reference = Some(v.schedule.clone());
+            } else {
+                schedules.push((v.name.clone(), v.schedule.clone()));
+            }
+        }
+        let reference = reference.unwrap_or_else(|| ScheduleConfig {
+            shading: ShadingConfig::Reference(Reference::default()),
+            ..file.schedule.clone()
+        });
+        Ok(Scene {
+            path: path.to_path_buf(),
+            assets,
+            name: file.name,
+            camera: file.camera,
+            geometry: file.geometry,
+            environment: file.environment,
+            output: file.output,
+            input: file.input,
+            frame_count,
+            variant: "default".into(),
+            schedule: file.schedule,
+            schedules,
+            reference,
+            run: RunSettings { frames: 0..frame_count, lights: None, reuse_visibility: true, scoring: Scoring::None },
+        })
     }
 
-    /// Select a named variant's schedule (`default` is the file's `schedule`).
-    pub fn with_variant(mut self, name: &str) -> Result<Scene> {
-        if name == "default" {
-            self.schedule = self.file.schedule.clone();
-        } else {
-            let v = self.file.variants.iter().find(|v| v.name == name).ok_or_else(|| {
-                let mut known: Vec<&str> = vec!["default"];
-                known.extend(self.file.variants.iter().map(|v| v.name.as_str()));
-                Error::value(&self.path, "variants", format!("no variant named `{name}`; known: {}", known.join(", ")))
-            })?;
-            self.schedule = v.schedule.clone();
+    /// Apply the command line's choices, each checked and named by its flag on failure.
+    pub fn resolve(self, o: &Overrides) -> Result<Scene> {
+        let mut s = self;
+        if let Some(spp) = o.reference_spp {
+            if !(1..=1 << 24).contains(&spp) {
+                return Err(Error::value(&s.path, "--reference-spp", format!("must be in [1, 2²⁴], got {spp}")));
+            }
+            // `Scene::parse` made sure the reference's shading is a `Reference`.
+            if let ShadingConfig::Reference(r) = &mut s.reference.shading {
+                r.spp = spp;
+            }
         }
+        if let Some(v) = &o.variant {
+            s = s.with_variant(v)?;
+        }
+        if let Some(frames) = &o.frames {
+            if frames.start >= frames.end || frames.end > s.frame_count {
+                return Err(Error::value(
+                    &s.path,
+                    "--frames",
+                    format!("range {}..{} is empty or outside the VEM's 0..{}", frames.start, frames.end, s.frame_count),
+                ));
+            }
+            s.run.frames = frames.clone();
+        }
+        if let Some(l) = &o.lights {
+            if !s.schedule.shading.uses_lights() {
+                return Err(Error::value(&s.path, "--lights", "the selected schedule's shading does not use lights (it is a Reference)"));
+            }
+            s.run.lights = Some(l.clone());
+        }
+        s.run.reuse_visibility = !o.no_reuse;
+        Ok(s)
+    }
+
+    /// Select a named schedule: `default` (the file's `schedule`), a variant, or
+    /// `reference` (the ground truth of `compare`).
+    pub fn with_variant(mut self, name: &str) -> Result<Scene> {
+        self.schedule = if name == "reference" {
+            self.reference.clone()
+        } else {
+            self.schedules.iter().find(|(n, _)| n == name).map(|(_, s)| s.clone()).ok_or_else(|| {
+                let known: Vec<&str> = self.schedules.iter().map(|(n, _)| n.as_str()).chain(["reference"]).collect();
+                Error::value(&self.path, "variants", format!("no variant named `{name}`; known: {}", known.join(", ")))
+            })?
+        };
         self.variant = name.to_string();
         Ok(self)
     }
 
     /// The scene's name.
     pub fn name(&self) -> &str {
-        &self.file.name
+        &self.name
     }
+}
+
+/// Parse RON scene text with the extension that lets a family's config be written
+/// `Importance(samples: 64)` (a newtype variant around the system's parameter struct,
+/// written like a struct variant).
+pub fn parse_ron<T: serde::de::DeserializeOwned>(text: &str) -> std::result::Result<T, ron::error::SpannedError> {
+    ron_options().from_str(text)
+}
+
+/// Write a value as RON in the scene format's syntax (see [`parse_ron`]), on one line.
+pub fn to_ron<T: serde::Serialize>(value: &T) -> String {
+    ron_options().to_string(value).unwrap_or_default()
+}
+
+fn ron_options() -> ron::Options {
+    ron::Options::default().with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
 }

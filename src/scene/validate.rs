@@ -139,7 +139,7 @@ fn geometry(field: &str, g: &GeometryConfig) -> Result<(), Invalid> {
                 return fail(format!("{field}.path"), "must not be empty");
             }
             if let Some(a) = a {
-                albedo(&format!("{field}.albedo"), *a)?;
+                albedo(&format!("{field}.albedo"), a.0)?;
             }
             positive(&format!("{field}.scale"), *scale)?;
             finite3(&format!("{field}.translate"), *translate)
@@ -232,14 +232,7 @@ fn environment(e: &EnvironmentConfig) -> Result<(), Invalid> {
 }
 
 fn schedule(field: &str, s: &ScheduleConfig, frames: u64) -> Result<(), Invalid> {
-    s.sampler.validate(&format!("{field}.sampler"))?;
-    let crate::systems::sampling::SamplerConfig::Importance { samples, .. } = s.sampler;
-    if frames * samples as u64 > u32::MAX as u64 {
-        return fail(
-            format!("{field}.sampler.samples"),
-            format!("{samples} samples × {frames} frames exceeds 2³² samples (sample ids are u32)"),
-        );
-    }
+    s.sampler.validate(&format!("{field}.sampler"), frames)?;
     s.clusterer.validate(&format!("{field}.clusterer"))?;
     s.shading.validate(&format!("{field}.shading"))
 }

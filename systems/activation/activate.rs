@@ -1,18 +1,19 @@
 //! `activate_lights` — light-lifetime activation. Per frame `t`, a light is alive when
-//! `start ≤ t ≤ end` (inclusive). Alive lights get the [`Active`] marker (others lose it),
-//! and [`ActiveLights`](crate::resources::ActiveLights) is filled in light-id order with the
-//! radiance that applies at `t` (the light's [`RadianceTrack`] entry if it has one).
+//! `start ≤ t ≤ end` (inclusive). [`ActiveLights`](crate::resources::ActiveLights) is
+//! filled with the alive lights in light-id order, with the radiance that applies at `t`
+//! (the light's [`RadianceTrack`] entry if it has one). No component is added or removed:
+//! a marker would move every light between archetypes each frame, and nothing reads it.
 //!
 //! No parameters.
 
-use crate::components::{Active, Lifetime, Light, RadianceTrack};
+use crate::components::{Lifetime, Light, RadianceTrack};
 use crate::resources::Resources;
-use crate::schedule::System;
+use crate::schedule::{Role, System};
 use crate::Result;
 use glam::Vec3;
-use hecs::{CommandBuffer, Entity, World};
+use hecs::World;
 
-/// Marks the lights alive in the current frame and lists them for shading.
+/// Lists the lights alive in the current frame for shading.
 pub struct ActivateLights;
 
 impl System for ActivateLights {
@@ -20,24 +21,19 @@ impl System for ActivateLights {
         "activate_lights"
     }
 
+    fn role(&self) -> Role {
+        Role::Activation
+    }
+
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let t = res.frame;
-        let mut cmd = CommandBuffer::new();
         let mut alive: Vec<(u32, Vec3, Vec3)> = Vec::new();
-        for (e, light, life, track, active) in world.query::<(Entity, &Light, &Lifetime, Option<&RadianceTrack>, Option<&Active>)>().iter()
-        {
-            let on = life.contains(t);
-            if on {
+        for (light, life, track) in world.query::<(&Light, &Lifetime, Option<&RadianceTrack>)>().iter() {
+            if life.contains(t) {
                 let radiance = track.and_then(|tr| tr.0.get((t - life.start) as usize).copied()).unwrap_or(light.radiance);
                 alive.push((light.id, light.dir, radiance));
             }
-            match (on, active.is_some()) {
-                (true, false) => cmd.insert_one(e, Active),
-                (false, true) => cmd.remove_one::<Active>(e),
-                _ => {}
-            }
         }
-        cmd.run_on(world);
         alive.sort_unstable_by_key(|a| a.0);
         let act = &mut res.active;
         act.clear();

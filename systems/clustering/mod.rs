@@ -6,14 +6,29 @@
 //! |---|---|---|
 //! | `PerFrame` | `cluster_per_frame` | `per_frame.rs` |
 //! | `KMeans(k: 512, alpha: 3.0, beta: 3.0, gamma: 1.0, ..)` | `cluster_kmeans` | `kmeans/` |
+//! | `FrameKMeans(k: 64)` | `cluster_frame_kmeans` | `frame_kmeans.rs` |
+//!
+//! **The contract every clusterer keeps** (checked for every [`ClustererConfig::presets`]
+//! entry by the contract tests, through the path users take):
+//! - light ids are unique over the sequence; a light's direction is a finite unit vector;
+//!   its lifetime lies inside the sequence; `members ≥ 1` and the members of all lights add
+//!   up to the samples drawn;
+//! - energy as [`ClustererConfig::energy`] says: exactly each frame's samples' Σc among
+//!   that frame's alive lights ([`Energy::PerFrame`]), or each light's samples' Σc spread
+//!   over its lifetime ([`Energy::OverLifetime`], paper Eq. 8);
+//! - lights that live one frame only say so ([`ClustererConfig::lights_persist`]), so the
+//!   schedule leaves out shadow reuse for them;
+//! - the lights depend only on the samples and seed, not on the thread count.
 
+mod frame_kmeans;
 pub mod kmeans;
 mod per_frame;
 
-pub use kmeans::{Assignment, ClusterKMeans, KMeansInit, KMeansParams, LuminanceScale, Metric, RadianceMode};
+pub use frame_kmeans::{ClusterFrameKMeans, FrameKMeans};
+pub use kmeans::{ClusterKMeans, KMeans, KMeansInit, LuminanceScale, Metric, RadianceMode};
 pub use per_frame::ClusterPerFrame;
 
-use crate::scene::validate::{count, non_negative, Invalid};
+use crate::scene::validate::{count, Invalid};
 use crate::schedule::System;
 use serde::{Deserialize, Serialize};
 
@@ -25,37 +40,20 @@ pub enum ClustererConfig {
     PerFrame,
     /// The paper's method: k-means over direction, luminance and time of all samples of all
     /// frames (see [`kmeans`] for the parameter table).
-    KMeans {
-        /// Number of clusters (= lights).
-        k: u32,
-        /// Weight α of the position term.
-        #[serde(default = "kmeans::default_alpha")]
-        alpha: f32,
-        /// Weight β of the luminance term.
-        #[serde(default = "kmeans::default_beta")]
-        beta: f32,
-        /// Weight γ of the time term.
-        #[serde(default = "kmeans::default_gamma")]
-        gamma: f32,
-        /// Cap on assignment steps.
-        #[serde(default = "kmeans::default_max_iterations")]
-        max_iterations: u32,
-        /// Seed of the initial centres; `None` uses the schedule's seed.
-        #[serde(default)]
-        seed: Option<u64>,
-        /// How the first centres are chosen.
-        #[serde(default)]
-        init: KMeansInit,
-        /// Linear or log luminance in the metric.
-        #[serde(default)]
-        luminance: LuminanceScale,
-        /// Eq. 8 span average, or per-frame sums.
-        #[serde(default)]
-        radiance: RadianceMode,
-        /// Hamerly's bounds (`true`) or brute force; the result is the same.
-        #[serde(default = "kmeans::default_accelerate")]
-        accelerate: bool,
-    },
+    KMeans(KMeans),
+    /// k-means of each frame's samples on their own (direction and luminance): k lights per
+    /// frame, each for one frame. The paper's clustering without its time dimension.
+    FrameKMeans(FrameKMeans),
+}
+
+/// Where the energy of the samples goes, per frame or over a light's life.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Energy {
+    /// In every frame the alive lights carry exactly that frame's samples' Σc.
+    PerFrame,
+    /// Each light carries its members' Σc spread evenly over its lifetime (paper Eq. 8):
+    /// exact over the sequence, not per frame.
+    OverLifetime,
 }
 
 impl ClustererConfig {
@@ -63,37 +61,63 @@ impl ClustererConfig {
     pub fn validate(&self, field: &str) -> Result<(), Invalid> {
         match self {
             ClustererConfig::PerFrame => Ok(()),
-            ClustererConfig::KMeans { k, alpha, beta, gamma, max_iterations, .. } => {
-                count(&format!("{field}.k"), *k as u64, 1, 1 << 26)?;
-                non_negative(&format!("{field}.alpha"), *alpha)?;
-                non_negative(&format!("{field}.beta"), *beta)?;
-                non_negative(&format!("{field}.gamma"), *gamma)?;
-                if alpha + beta + gamma <= 0.0 {
-                    return Err((format!("{field}.alpha"), "at least one of alpha, beta, gamma must be > 0".into()));
-                }
-                count(&format!("{field}.max_iterations"), *max_iterations as u64, 1, 1_000_000)
-            }
+            ClustererConfig::KMeans(p) => p.validate(field),
+            ClustererConfig::FrameKMeans(p) => count(&format!("{field}.k"), p.k as u64, 1, 1 << 20),
         }
     }
-}
 
-/// The system for a clusterer config; `seed` is the schedule's.
-pub fn build(cfg: &ClustererConfig, seed: u64) -> Box<dyn System> {
-    match *cfg {
-        ClustererConfig::PerFrame => Box::new(ClusterPerFrame),
-        ClustererConfig::KMeans { k, alpha, beta, gamma, max_iterations, seed: own, init, luminance, radiance, accelerate } => {
-            Box::new(ClusterKMeans {
-                params: KMeansParams {
-                    k,
-                    metric: Metric { alpha: alpha as f64, beta: beta as f64, gamma: gamma as f64 },
-                    max_iterations,
-                    seed: own.unwrap_or(seed),
-                    init,
-                    luminance,
-                    radiance,
-                    assignment: if accelerate { Assignment::Hamerly } else { Assignment::BruteForce },
-                },
-            })
+    /// True when a light can live more than one frame (then its shadow tests are worth
+    /// keeping from frame to frame).
+    pub fn lights_persist(&self) -> bool {
+        match self {
+            ClustererConfig::PerFrame | ClustererConfig::FrameKMeans(_) => false,
+            ClustererConfig::KMeans(_) => true,
+        }
+    }
+
+    /// True when a light's direction can change during its life. No clusterer moves its
+    /// lights yet; shadow reuse relies on this being false.
+    pub fn lights_move(&self) -> bool {
+        false
+    }
+
+    /// How the samples' energy is distributed over frames.
+    pub fn energy(&self) -> Energy {
+        match self {
+            ClustererConfig::PerFrame | ClustererConfig::FrameKMeans(_) => Energy::PerFrame,
+            ClustererConfig::KMeans(p) => match p.radiance {
+                RadianceMode::SpanAverage => Energy::OverLifetime,
+                RadianceMode::PerFrame => Energy::PerFrame,
+            },
+        }
+    }
+
+    /// One small configuration of every variant (and of its options worth testing): the
+    /// contract tests run each through the user's path.
+    pub fn presets() -> Vec<(&'static str, ClustererConfig)> {
+        vec![
+            ("per-frame", ClustererConfig::PerFrame),
+            ("kmeans", ClustererConfig::KMeans(KMeans::paper(24))),
+            (
+                "kmeans-frame-pp-log",
+                ClustererConfig::KMeans(KMeans {
+                    radiance: RadianceMode::PerFrame,
+                    init: KMeansInit::PlusPlus,
+                    luminance: LuminanceScale::Log,
+                    ..KMeans::paper(24)
+                }),
+            ),
+            ("kmeans-brute", ClustererConfig::KMeans(KMeans { accelerate: false, ..KMeans::paper(24) })),
+            ("frame-kmeans", ClustererConfig::FrameKMeans(FrameKMeans { k: 8 })),
+        ]
+    }
+
+    /// The system for this config; `seed` is the schedule's.
+    pub fn build(&self, seed: u64) -> Box<dyn System> {
+        match *self {
+            ClustererConfig::PerFrame => Box::new(ClusterPerFrame),
+            ClustererConfig::KMeans(params) => Box::new(ClusterKMeans { params, seed: params.seed.unwrap_or(seed) }),
+            ClustererConfig::FrameKMeans(params) => Box::new(ClusterFrameKMeans { params, seed }),
         }
     }
 }

@@ -1,4 +1,4 @@
-//! `cluster_per_frame` — the trivial clusterer and the paper's baseline (DESIGN §1): each
+//! `cluster_per_frame` — the trivial clusterer and the paper's baseline: each
 //! sample becomes a light with lifetime `[t, t]` and radiance `c`, with the sample's id.
 //!
 //! No parameters.
@@ -9,7 +9,7 @@
 
 use crate::components::{Lifetime, Light, Sample};
 use crate::resources::Resources;
-use crate::schedule::System;
+use crate::schedule::{Role, System};
 use crate::Result;
 use hecs::World;
 
@@ -21,11 +21,15 @@ impl System for ClusterPerFrame {
         "cluster_per_frame"
     }
 
+    fn role(&self) -> Role {
+        Role::Clusterer
+    }
+
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let lights: Vec<(Light, Lifetime)> = world
             .query::<&Sample>()
             .iter()
-            .map(|s| (Light { id: s.id, dir: s.dir, radiance: s.weight }, Lifetime { start: s.frame, end: s.frame }))
+            .map(|s| (Light { id: s.id, dir: s.dir, radiance: s.weight, members: 1 }, Lifetime { start: s.frame, end: s.frame }))
             .collect();
         res.stats.lights += lights.len() as u64;
         world.spawn_batch(lights);

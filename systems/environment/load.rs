@@ -7,7 +7,7 @@
 use crate::components::EnvFrame;
 use crate::envmap::source::load_frames;
 use crate::resources::Resources;
-use crate::schedule::System;
+use crate::schedule::{Role, System};
 use crate::Result;
 use hecs::World;
 use std::sync::Arc;
@@ -23,15 +23,19 @@ impl System for LoadEnvironment {
         "load_environment"
     }
 
-    fn params(&self) -> String {
-        format!("source=scene.environment frames={}", if self.all_frames { "all" } else { "rendered" })
+    fn role(&self) -> Role {
+        Role::Setup
+    }
+
+    fn params(&self) -> serde_json::Value {
+        serde_json::json!({ "source": "scene.environment", "frames": if self.all_frames { "all" } else { "rendered" } })
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let range = if self.all_frames { 0..res.frame_count } else { res.frames.clone() };
         let first = range.start;
         let scene = res.scene.clone();
-        let frames = load_frames(&scene.file.environment, &scene.file.input, &scene.assets, range)?;
+        let frames = load_frames(&scene.environment, &scene.input, &scene.assets, range)?;
         let (loaded, sanitized) = (frames.len(), frames.iter().map(|f| f.1).sum::<u64>());
         world.spawn_batch(frames.into_iter().enumerate().map(|(k, (map, _))| (EnvFrame { index: first + k as u32, map: Arc::new(map) },)));
         res.reports.insert(self.name().into(), serde_json::json!({ "frames_loaded": loaded, "texels_sanitized": sanitized }));

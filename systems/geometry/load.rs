@@ -3,7 +3,7 @@
 use crate::components::MeshInstance;
 use crate::geometry;
 use crate::resources::Resources;
-use crate::schedule::System;
+use crate::schedule::{Role, System};
 use crate::Result;
 use hecs::World;
 use std::sync::Arc;
@@ -16,14 +16,18 @@ impl System for LoadGeometry {
         "load_geometry"
     }
 
-    fn params(&self) -> String {
+    fn role(&self) -> Role {
+        Role::Setup
+    }
+
+    fn params(&self) -> serde_json::Value {
         "source=scene.geometry".into()
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let scene = res.scene.clone();
         let (mut triangles, mut dropped) = (0, 0);
-        for (k, g) in scene.file.geometry.iter().enumerate() {
+        for (k, g) in scene.geometry.iter().enumerate() {
             let (mesh, d) = geometry::load(g, &scene.assets)?;
             triangles += mesh.len();
             dropped += d;

@@ -15,15 +15,14 @@
 //! written in their shortest round-trip form, so a saved and reloaded light set renders the
 //! same bytes.
 
-use crate::components::{Cluster, Lifetime, Light, RadianceTrack};
+use crate::components::{Lifetime, Light, RadianceTrack};
 use crate::io::write_bytes_atomic;
 use crate::resources::Resources;
-use crate::schedule::System;
+use crate::schedule::{Role, System};
 use crate::{Error, Result};
 use glam::Vec3;
 use hecs::World;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 use std::path::PathBuf;
 
 /// The whole light file.
@@ -61,7 +60,6 @@ pub struct LightRecord {
 
 /// Gather the world's lights as records, in id order.
 pub fn collect(world: &World) -> Vec<LightRecord> {
-    let members: HashMap<u32, u32> = world.query::<&Cluster>().iter().map(|c| (c.id, c.members)).collect();
     let mut lights: Vec<LightRecord> = world
         .query::<(&Light, &Lifetime, Option<&RadianceTrack>)>()
         .iter()
@@ -71,7 +69,7 @@ pub fn collect(world: &World) -> Vec<LightRecord> {
             radiance: l.radiance.into(),
             start: life.start,
             end: life.end,
-            members: members.get(&l.id).copied().unwrap_or(1),
+            members: l.members,
             track: track.map(|t| t.0.iter().map(|&v| v.into()).collect()),
         })
         .collect();
@@ -90,7 +88,11 @@ impl System for SaveLights {
         "save_lights"
     }
 
-    fn params(&self) -> String {
+    fn role(&self) -> Role {
+        Role::Output
+    }
+
+    fn params(&self) -> serde_json::Value {
         "lights.ron".into()
     }
 
@@ -116,8 +118,12 @@ impl System for LoadLights {
         "load_lights"
     }
 
-    fn params(&self) -> String {
-        format!("file={}", self.path.display())
+    fn role(&self) -> Role {
+        Role::Setup
+    }
+
+    fn params(&self) -> serde_json::Value {
+        serde_json::json!({ "file": self.path.display().to_string() })
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
@@ -141,6 +147,9 @@ impl System for LoadLights {
             if !dir.is_finite() || (dir.length() - 1.0).abs() > 1e-3 {
                 return Err(Error::value(&self.path, field("dir"), format!("must be a finite unit vector, got {:?}", l.dir)));
             }
+            if l.members == 0 {
+                return Err(Error::value(&self.path, field("members"), "must be ≥ 1 (a light is made from at least one sample)"));
+            }
             if !Vec3::from(l.radiance).is_finite() {
                 return Err(Error::value(&self.path, field("radiance"), "must be finite"));
             }
@@ -163,7 +172,7 @@ impl System for LoadLights {
             // light set renders the same bytes; hand-written ones are normalised.
             let d = Vec3::from(l.dir);
             let dir = if (d.length() - 1.0).abs() > 4.0 * f32::EPSILON { d.normalize() } else { d };
-            let light = Light { id: l.id, dir, radiance: Vec3::from(l.radiance) };
+            let light = Light { id: l.id, dir, radiance: Vec3::from(l.radiance), members: l.members };
             let life = Lifetime { start: l.start, end: l.end };
             match l.track {
                 Some(t) => world.spawn((light, life, RadianceTrack(t.into_iter().map(Vec3::from).collect()))),

@@ -1,6 +1,11 @@
 //! The metrics family: how far a rendered sequence is from ground truth and how much more
 //! it flickers. Pure functions over images (`&[Vec3]` linear RGB, or `&[f32]` intensities),
-//! so tests and `dibl-ecs compare` call them directly.
+//! and the two per-frame systems `compare` schedules with them:
+//!
+//! | system | file | scheduled when |
+//! |---|---|---|
+//! | `record_reference` | `record.rs` | the run is `compare`'s ground truth |
+//! | `measure` | `measure.rs` | the run is a method `compare` scores |
 //!
 //! ## Definitions
 //!
@@ -27,11 +32,16 @@
 
 mod error;
 mod inconsistency;
+mod measure;
+mod record;
 
 pub use error::{brightness, rel_mse, rmse, REL_MSE_EPSILON};
 pub use inconsistency::{inconsistency, inconsistency_series};
+pub use measure::Measure;
+pub use record::RecordReference;
 
 use crate::color::{display, luminance, ToneMap};
+use crate::scene::Scene;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -84,5 +94,26 @@ impl FrameError {
     /// Errors of intensities `x` against `reference`.
     pub fn of(x: &[f32], reference: &[f32]) -> FrameError {
         FrameError { rmse: rmse(x, reference), rel_mse: rel_mse(x, reference, REL_MSE_EPSILON) }
+    }
+}
+
+/// How intensities are made from linear RGB: the scene's exposure and tone map.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Look {
+    /// Exposure, stops.
+    pub exposure: f32,
+    /// Tone map.
+    pub tone_map: ToneMap,
+}
+
+impl Look {
+    /// The look of a scene's previews.
+    pub fn of(scene: &Scene) -> Look {
+        Look { exposure: scene.output.exposure, tone_map: scene.output.tone_map }
+    }
+
+    /// `[linear, display]` intensities of a linear RGB image.
+    pub fn both(self, img: &[Vec3]) -> [Vec<f32>; 2] {
+        Intensity::BOTH.map(|i| intensity(img, i, self.exposure, self.tone_map))
     }
 }

@@ -6,7 +6,7 @@ use crate::color::to_srgb8;
 use crate::envmap::io::write_exr;
 use crate::io::{create_dir, write_atomic};
 use crate::resources::Resources;
-use crate::schedule::System;
+use crate::schedule::{Role, System};
 use crate::{Error, Result};
 use hecs::World;
 use std::path::{Path, PathBuf};
@@ -31,8 +31,12 @@ impl System for WriteFrame {
         "write_frame"
     }
 
-    fn params(&self) -> String {
-        format!("exr={} png={} preview={}", self.exr, self.png, self.keep_preview)
+    fn role(&self) -> Role {
+        Role::Output
+    }
+
+    fn params(&self) -> serde_json::Value {
+        serde_json::json!({ "exr": self.exr, "png": self.png, "preview": self.keep_preview })
     }
 
     fn run(&mut self, _world: &mut World, res: &mut Resources) -> Result<()> {
@@ -52,7 +56,7 @@ impl System for WriteFrame {
         if !(self.png || self.keep_preview) {
             return Ok(());
         }
-        let out = &res.scene.file.output;
+        let out = &res.scene.output;
         let rgb: Vec<u8> = res.framebuffer.iter().flat_map(|&c| to_srgb8(c, out.exposure, out.tone_map)).collect();
         if self.png {
             let p = frame_path(&res.out_dir, t, "png");

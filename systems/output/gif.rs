@@ -3,7 +3,7 @@
 
 use crate::io::write_bytes_atomic;
 use crate::resources::Resources;
-use crate::schedule::System;
+use crate::schedule::{Role, System};
 use crate::{Error, Result};
 use hecs::World;
 use image::codecs::gif::{GifEncoder, Repeat};
@@ -17,14 +17,18 @@ impl System for WriteGif {
         "write_gif"
     }
 
-    fn params(&self) -> String {
+    fn role(&self) -> Role {
+        Role::Output
+    }
+
+    fn params(&self) -> serde_json::Value {
         "preview.gif".into()
     }
 
     fn run(&mut self, _world: &mut World, res: &mut Resources) -> Result<()> {
         let path = res.run_file("preview", "gif");
         let (w, h) = (res.camera.width, res.camera.height);
-        let delay = Delay::from_numer_denom_ms(res.scene.file.output.gif_delay_ms, 1);
+        let delay = Delay::from_numer_denom_ms(res.scene.output.gif_delay_ms, 1);
         let mut bytes = Vec::new();
         {
             let mut enc = GifEncoder::new_with_speed(&mut bytes, 10);

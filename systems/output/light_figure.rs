@@ -11,7 +11,7 @@ use crate::components::{EnvFrame, Lifetime, Light};
 use crate::envmap::{dir_to_uv, EnvMap};
 use crate::io::write_atomic;
 use crate::resources::Resources;
-use crate::schedule::System;
+use crate::schedule::{Role, System};
 use crate::{Error, Result};
 use hecs::World;
 use std::sync::Arc;
@@ -27,8 +27,12 @@ impl System for WriteLightFigure {
         "write_light_figure"
     }
 
-    fn params(&self) -> String {
-        format!("lights.png, {FIGURE_FRAMES} consecutive frames around the middle")
+    fn role(&self) -> Role {
+        Role::Output
+    }
+
+    fn params(&self) -> serde_json::Value {
+        format!("lights.png, {FIGURE_FRAMES} consecutive frames around the middle").into()
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {

@@ -4,7 +4,7 @@
 use crate::io::write_bytes_atomic;
 use crate::resources::{Resources, Stats, Timings};
 use crate::scene::ScheduleConfig;
-use crate::schedule::System;
+use crate::schedule::{PlanEntry, Role, System};
 use crate::{Error, Result};
 use hecs::World;
 use serde::Serialize;
@@ -23,8 +23,8 @@ pub struct RunReport {
     pub variant: String,
     /// The selected schedule as configured.
     pub schedule: ScheduleConfig,
-    /// The systems that ran: stage, name, parameters.
-    pub plan: Vec<(String, String, String)>,
+    /// The systems that ran, with their roles and parameters.
+    pub plan: Vec<PlanEntry>,
     /// Frames of the VEM.
     pub frame_count: u32,
     /// Frames rendered, `[start, end)`.
@@ -63,7 +63,11 @@ impl System for WriteRunReport {
         "write_run_report"
     }
 
-    fn params(&self) -> String {
+    fn role(&self) -> Role {
+        Role::Output
+    }
+
+    fn params(&self) -> serde_json::Value {
         "run.json".into()
     }
 
@@ -72,7 +76,7 @@ impl System for WriteRunReport {
         let plan = res
             .reports
             .get("plan")
-            .and_then(|p| serde_json::from_value::<Vec<(String, String, String)>>(p.clone()).ok())
+            .and_then(|p| serde_json::from_value::<Vec<PlanEntry>>(p.clone()).ok())
             .unwrap_or_default();
         let mut reports = res.reports.clone();
         reports.remove("plan");

@@ -1,60 +1,152 @@
-//! The sampling family: draws candidate lights ([`Sample`](crate::components::Sample)
-//! entities) from every frame of the VEM.
+//! The sampling family: draws candidate lights ([`Sample`] entities) from every frame of
+//! the VEM.
 //!
 //! | RON | system | file |
 //! |---|---|---|
 //! | `Importance(samples: N, xi: .., same_every_frame: ..)` | `sample_importance` | `importance.rs` |
+//! | `Uniform(samples: N, xi: .., same_every_frame: ..)` | `sample_uniform` | `uniform.rs` |
+//!
+//! Both take the same parameters ([`Draw`]):
+//!
+//! | parameter | type | default | effect |
+//! |---|---|---|---|
+//! | `samples` | u32 | — | N, samples per frame, in [1, 2²⁰] |
+//! | `xi` | `Independent` \| `Stratified` \| `Halton` | `Independent` | how the points ξ ∈ [0,1)² are made |
+//! | `same_every_frame` | bool | `false` | common random numbers: the same ξ in every frame |
+//!
+//! **The contract every sampler keeps** (checked for every [`SamplerConfig::presets`] entry
+//! by the contract tests, through the path users take):
+//! - sample `k` of frame `t` has id `t · N + k` with `k < N` and `N =`
+//!   [`SamplerConfig::samples_per_frame`] (a sampler may skip a `k`, e.g. for a black
+//!   texel, but never reuses one), so ids are unique over the sequence and tell the frame;
+//! - weights are finite and > 0, and their sum over a frame is an unbiased estimate of the
+//!   frame's power `∫ L(ω) dω` (RGB × sr);
+//! - directions follow [`SamplerConfig::texel_probabilities`] where it gives one
+//!   (chi-square tested);
+//! - the samples depend only on the scene and seed, not on the thread count.
 
 mod importance;
+mod uniform;
+mod xi;
 
-pub use importance::{draw_frame, xi_points, SampleImportance};
+pub use importance::{draw_frame, SampleImportance};
+pub use uniform::SampleUniform;
+pub use xi::{xi_points, XiPattern};
 
+use crate::components::{EnvFrame, Sample};
+use crate::envmap::{texel_solid_angle, Distribution2D, EnvMap};
+use crate::resources::Resources;
 use crate::scene::validate::{count, Invalid};
 use crate::schedule::System;
+use hecs::World;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// Which sampler runs, with its parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum SamplerConfig {
-    /// Per-frame importance sampling of the lat-long map (DESIGN §3).
-    Importance {
-        /// Samples per frame, N.
-        samples: u32,
-        /// How the uniform numbers ξ are made.
-        #[serde(default)]
-        xi: XiPattern,
-        /// Use the same ξ in every frame (common random numbers): samples then move with
-        /// the map instead of jumping, a cheap temporally coherent baseline.
-        #[serde(default)]
-        same_every_frame: bool,
-    },
+    /// Per-frame importance sampling of the lat-long map, `p ∝ luminance · sin θ`.
+    Importance(Draw),
+    /// Directions uniform over the sphere, `p = 1/4π`: a baseline that ignores the map.
+    Uniform(Draw),
 }
 
-/// How the 2-D uniform points ξ of a frame are generated.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub enum XiPattern {
-    /// Independent uniform points.
-    #[default]
-    Independent,
-    /// Latin hypercube: each of the N strata of either axis holds exactly one point.
-    Stratified,
-    /// The Halton (2, 3) sequence with a random (Cranley–Patterson) shift per frame.
-    Halton,
+/// How many points a sampler draws per frame and how (the parameters of every sampler).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Draw {
+    /// Samples per frame, N.
+    pub samples: u32,
+    /// How the uniform numbers ξ are made.
+    #[serde(default)]
+    pub xi: XiPattern,
+    /// Use the same ξ in every frame (common random numbers): samples then move with
+    /// the map instead of jumping, a cheap temporally coherent baseline.
+    #[serde(default)]
+    pub same_every_frame: bool,
 }
 
 impl SamplerConfig {
-    /// Range checks, naming `field` on failure.
-    pub fn validate(&self, field: &str) -> Result<(), Invalid> {
+    /// N, the samples drawn per frame (at most; the id rule's stride).
+    pub fn samples_per_frame(&self) -> u32 {
+        self.draw().samples
+    }
+
+    fn draw(&self) -> &Draw {
         match self {
-            SamplerConfig::Importance { samples, .. } => count(&format!("{field}.samples"), *samples as u64, 1, 1 << 20),
+            SamplerConfig::Importance(d) | SamplerConfig::Uniform(d) => d,
+        }
+    }
+
+    /// Range checks, naming `field` on failure; `frames` is the VEM's length (sample ids
+    /// `t · N + k` must fit in a u32).
+    pub fn validate(&self, field: &str, frames: u64) -> Result<(), Invalid> {
+        let n = self.samples_per_frame() as u64;
+        count(&format!("{field}.samples"), n, 1, 1 << 20)?;
+        if frames * n > u32::MAX as u64 {
+            return Err((
+                format!("{field}.samples"),
+                format!("{n} samples × {frames} frames exceeds 2³² samples (sample ids are u32)"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The probability of each texel (row-major, summing to 1) that a sample's direction
+    /// falls in it, for samplers with a closed-form density; `None` otherwise.
+    pub fn texel_probabilities(&self, map: &EnvMap) -> Option<Vec<f64>> {
+        let (w, h) = (map.width, map.height);
+        match self {
+            SamplerConfig::Importance(_) => {
+                let dist = Distribution2D::new(map);
+                (!dist.is_black()).then(|| (0..w * h).map(|k| dist.texel_probability(k % w, k / w)).collect())
+            }
+            SamplerConfig::Uniform(_) => {
+                Some((0..w * h).map(|k| texel_solid_angle(k / w, w, h) / (4.0 * std::f64::consts::PI)).collect())
+            }
+        }
+    }
+
+    /// One small configuration of every variant (and of its options worth testing): the
+    /// contract tests run each through the user's path.
+    pub fn presets() -> Vec<(&'static str, SamplerConfig)> {
+        let d = |samples, xi, same_every_frame| Draw { samples, xi, same_every_frame };
+        vec![
+            ("importance", SamplerConfig::Importance(d(64, XiPattern::Independent, false))),
+            ("importance-stratified", SamplerConfig::Importance(d(64, XiPattern::Stratified, false))),
+            ("importance-halton-crn", SamplerConfig::Importance(d(64, XiPattern::Halton, true))),
+            ("uniform", SamplerConfig::Uniform(d(64, XiPattern::Independent, false))),
+        ]
+    }
+
+    /// The system for this config; `seed` is the schedule's.
+    pub fn build(&self, seed: u64) -> Box<dyn System> {
+        match *self {
+            SamplerConfig::Importance(params) => Box::new(SampleImportance { params, seed }),
+            SamplerConfig::Uniform(params) => Box::new(SampleUniform { params, seed }),
         }
     }
 }
 
-/// The system for a sampler config.
-pub fn build(cfg: &SamplerConfig, seed: u64) -> Box<dyn System> {
-    match *cfg {
-        SamplerConfig::Importance { samples, xi, same_every_frame } => Box::new(SampleImportance { samples, xi, same_every_frame, seed }),
+/// Draw every frame's samples with `draw(map, t) → (frame is black, samples)`, frames in
+/// parallel, and spawn them in frame order; files `{samples, black_frames}` as the report
+/// of `system`. The shared body of every sampler's `run`.
+pub(crate) fn sample_frames(
+    world: &mut World,
+    res: &mut Resources,
+    system: &'static str,
+    draw: impl Fn(&EnvMap, u32) -> (bool, Vec<Sample>) + Sync,
+) {
+    let mut frames: Vec<(u32, Arc<EnvMap>)> = world.query::<&EnvFrame>().iter().map(|f| (f.index, f.map.clone())).collect();
+    frames.sort_by_key(|f| f.0);
+    let drawn: Vec<(bool, Vec<Sample>)> = frames.par_iter().map(|(t, map)| draw(map, *t)).collect();
+    let mut black = 0u32;
+    for (is_black, samples) in drawn {
+        black += is_black as u32;
+        res.stats.samples += samples.len() as u64;
+        world.spawn_batch(samples.into_iter().map(|s| (s,)));
     }
+    res.reports.insert(system.into(), serde_json::json!({ "samples": res.stats.samples, "black_frames": black }));
 }

@@ -4,7 +4,7 @@
 use crate::accel::Accel;
 use crate::components::MeshInstance;
 use crate::resources::Resources;
-use crate::schedule::System;
+use crate::schedule::{Role, System};
 use crate::Result;
 use hecs::World;
 use std::sync::Arc;
@@ -17,7 +17,11 @@ impl System for BuildBvh {
         "build_bvh"
     }
 
-    fn params(&self) -> String {
+    fn role(&self) -> Role {
+        Role::Setup
+    }
+
+    fn params(&self) -> serde_json::Value {
         "builder=obvhs CWBVH slow_build (splits large triangles), decoded to float boxes".into()
     }
 

@@ -20,8 +20,8 @@ mod visibility;
 
 pub use bvh::BuildBvh;
 pub use primary::TracePrimary;
-pub use reference::{render_reference, ReferenceImage, ReferenceParams, ShadeReference, PIXEL_FILTER};
-pub use tiles::{shade_frame, shade_frame_with, ShadeTiles};
+pub use reference::{render_reference, Reference, ReferenceImage, ReferenceParams, ShadeReference, PIXEL_FILTER};
+pub use tiles::{shade_frame, shade_frame_with, ShadeTiles, Tiles};
 pub use visibility::CacheVisibility;
 
 use crate::components::EnvFrame;
@@ -47,47 +47,15 @@ fn frame_env(world: &hecs::World, t: u32, system: &'static str) -> Result<Arc<En
 #[serde(deny_unknown_fields)]
 pub enum ShadingConfig {
     /// Tile-based direct lighting from the active lights, Lambertian, with shadow rays.
-    Tiles {
-        /// Tile side, pixels: the unit of parallel work and of ray coherence.
-        #[serde(default = "tile_size")]
-        tile_size: u32,
-        /// Trace shadow rays (off: every light is visible from every point).
-        #[serde(default = "yes")]
-        shadows: bool,
-    },
+    Tiles(Tiles),
     /// Per-pixel importance sampling of the frame's environment with `spp` samples per
     /// pixel: ground truth at high `spp` (see `reference.rs` for the parameter table).
-    Reference {
-        /// Samples per pixel, M.
-        #[serde(default = "reference_spp")]
-        spp: u32,
-        /// Alternate environment and cosine-hemisphere samples, balance heuristic.
-        #[serde(default)]
-        mis: bool,
-        /// The same random numbers in every frame (per pixel and sample index), so the
-        /// reference's own noise largely cancels in temporal differences.
-        #[serde(default = "yes")]
-        same_every_frame: bool,
-        /// Trace shadow rays.
-        #[serde(default = "yes")]
-        shadows: bool,
-    },
-}
-
-fn reference_spp() -> u32 {
-    1024
-}
-
-fn tile_size() -> u32 {
-    16
-}
-fn yes() -> bool {
-    true
+    Reference(Reference),
 }
 
 impl Default for ShadingConfig {
     fn default() -> Self {
-        ShadingConfig::Tiles { tile_size: tile_size(), shadows: true }
+        ShadingConfig::Tiles(Tiles::default())
     }
 }
 
@@ -95,8 +63,8 @@ impl ShadingConfig {
     /// Range checks, naming `field` on failure.
     pub fn validate(&self, field: &str) -> Result<(), Invalid> {
         match self {
-            ShadingConfig::Tiles { tile_size, .. } => count(&format!("{field}.tile_size"), *tile_size as u64, 1, 4096),
-            ShadingConfig::Reference { spp, .. } => count(&format!("{field}.spp"), *spp as u64, 1, 1 << 24),
+            ShadingConfig::Tiles(p) => count(&format!("{field}.tile_size"), p.tile_size as u64, 1, 4096),
+            ShadingConfig::Reference(p) => count(&format!("{field}.spp"), p.spp as u64, 1, 1 << 24),
         }
     }
 
@@ -104,16 +72,52 @@ impl ShadingConfig {
     /// sampling, clustering and activation); false for `Reference`, which samples the
     /// environment per pixel itself.
     pub fn uses_lights(&self) -> bool {
-        matches!(self, ShadingConfig::Tiles { .. })
+        match self {
+            ShadingConfig::Tiles(_) => true,
+            ShadingConfig::Reference(_) => false,
+        }
     }
-}
 
-/// The per-frame system for a shading config.
-pub fn build(cfg: &ShadingConfig) -> Box<dyn System> {
-    match *cfg {
-        ShadingConfig::Tiles { tile_size, shadows } => Box::new(ShadeTiles { tile_size, shadows }),
-        ShadingConfig::Reference { spp, mis, same_every_frame, shadows } => {
-            Box::new(ShadeReference::new(spp, mis, same_every_frame, shadows))
+    /// True when the shader traces shadow rays (and so needs the BVH's occlusion queries,
+    /// and, with persistent lights, can reuse them).
+    pub fn traces_shadows(&self) -> bool {
+        match self {
+            ShadingConfig::Tiles(p) => p.shadows,
+            ShadingConfig::Reference(p) => p.shadows,
+        }
+    }
+
+    /// True when the shader reads the visibility masks of `cache_visibility` for lights
+    /// that have one.
+    pub fn reads_visibility_masks(&self) -> bool {
+        self.uses_lights() && self.traces_shadows()
+    }
+
+    /// The per-pixel estimator's samples per pixel, for shaders that sample the
+    /// environment themselves (`None` for shaders lit by the active lights).
+    pub fn samples_per_pixel(&self) -> Option<u32> {
+        match self {
+            ShadingConfig::Tiles(_) => None,
+            ShadingConfig::Reference(p) => Some(p.spp),
+        }
+    }
+
+    /// One small configuration of every variant (and of its options worth testing): the
+    /// contract tests run each through the user's path, with every light source.
+    pub fn presets() -> Vec<(&'static str, ShadingConfig)> {
+        vec![
+            ("tiles", ShadingConfig::Tiles(Tiles::default())),
+            ("tiles-small-no-shadows", ShadingConfig::Tiles(Tiles { tile_size: 5, shadows: false })),
+            ("reference", ShadingConfig::Reference(Reference { spp: 64, ..Reference::default() })),
+            ("reference-mis-fresh", ShadingConfig::Reference(Reference { spp: 64, mis: true, same_every_frame: false, shadows: true })),
+        ]
+    }
+
+    /// The per-frame system for this config; `seed` is the schedule's.
+    pub fn build(&self, seed: u64) -> Box<dyn System> {
+        match *self {
+            ShadingConfig::Tiles(params) => Box::new(ShadeTiles { params }),
+            ShadingConfig::Reference(config) => Box::new(ShadeReference::new(ReferenceParams { config, seed })),
         }
     }
 }

@@ -3,7 +3,7 @@
 //! and no ray is traced. No parameters.
 
 use crate::resources::{GBuffer, PrimaryHit, Resources};
-use crate::schedule::System;
+use crate::schedule::{Role, System};
 use crate::Result;
 use glam::{Vec3, Vec3A};
 use hecs::World;
@@ -18,7 +18,11 @@ impl System for TracePrimary {
         "trace_primary"
     }
 
-    fn params(&self) -> String {
+    fn role(&self) -> Role {
+        Role::Setup
+    }
+
+    fn params(&self) -> serde_json::Value {
         "pixel centres, static camera".into()
     }
 

@@ -8,21 +8,25 @@
 //! | `same_every_frame` | bool | `true` | the same random numbers in every frame (per pixel and sample index) |
 //! | `shadows` | bool | `true` | trace an any-hit shadow ray per sample with `n·ω > 0` |
 //!
+//! `dibl-ecs compare` renders its ground truth with this system, caching each frame on
+//! disk ([`ReferenceCache`](crate::resources::ReferenceCache)): a cached frame is read
+//! instead of rendered, with the time and rays recorded when it was rendered.
+//!
 //! ```ron
 //! shading: Reference(spp: 1024, mis: false, same_every_frame: true),
 //! ```
 //!
 //! A surface pixel gets `Lo = (1/M) Σ_k f · L(ω_k, t) · max(0, n·ω_k) · V(x, ω_k) / q(ω_k)`
 //! with `f = albedo/π` and, without MIS, `q = p(ω, t)`, the frame's solid-angle pdf
-//! (DESIGN §3, built here from the [`EnvFrame`](crate::components::EnvFrame), the same function of the map the sampler
+//! (the lat-long convention, built here from the [`EnvFrame`](crate::components::EnvFrame), the same function of the map the sampler
 //! draws from). With MIS, even `k` draw
 //! from `p`, odd `k` from `cos θ/π`, and `q = (n_p·p + n_c·cos θ/π) / M` (balance heuristic,
 //! `n_p`, `n_c` the number of samples of each kind). A miss shows `L(d, t)`.
 //!
 //! **Pixel filter:** one ray through each pixel centre — the G-buffer of `trace_primary`,
 //! the same as `shade_tiles` — so a method and the reference differ only by lighting, not
-//! by edge antialiasing. (DESIGN §3 allows a box filter for the reference; matching the
-//! preview's filter is what makes per-pixel errors meaningful.)
+//! by edge antialiasing (matching the preview's filter is what makes per-pixel errors
+//! meaningful).
 //!
 //! **Random numbers:** pixel `i` of frame `t` draws its samples in order from one stream
 //! keyed by `(seed, t, i, spp)` — `t = 0` for every frame with `same_every_frame` — where
@@ -41,27 +45,55 @@ use crate::color::luminance;
 use crate::envmap::{Distribution2D, EnvMap};
 use crate::resources::{GBuffer, PrimaryHit, Resources};
 use crate::rng::{mix64, stream, uniform_f64};
-use crate::schedule::System;
+use crate::schedule::{params_of, Role, System};
 use crate::{Error, Result};
 use glam::{DVec3, Vec3, Vec3A};
 use hecs::World;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 /// Stream tag of the reference, so it draws numbers unrelated to the samplers'.
 const TAG: u64 = 0x7ef5_ce00;
 
-/// What the reference is rendered with.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct ReferenceParams {
+/// The parameters of `shade_reference`, as written in RON (the table above).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Reference {
     /// Samples per pixel, M ≥ 1.
+    #[serde(default = "reference_spp")]
     pub spp: u32,
     /// Combine environment and cosine sampling by the balance heuristic.
+    #[serde(default)]
     pub mis: bool,
-    /// The same random numbers in every frame.
+    /// The same random numbers in every frame (per pixel and sample index), so the
+    /// reference's own noise largely cancels in temporal differences.
+    #[serde(default = "yes")]
     pub same_every_frame: bool,
     /// Trace shadow rays.
+    #[serde(default = "yes")]
     pub shadows: bool,
+}
+
+fn reference_spp() -> u32 {
+    1024
+}
+fn yes() -> bool {
+    true
+}
+
+impl Default for Reference {
+    fn default() -> Self {
+        Reference { spp: reference_spp(), mis: false, same_every_frame: true, shadows: true }
+    }
+}
+
+/// What a reference frame is rendered with: the parameters and the schedule's seed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ReferenceParams {
+    /// The parameters.
+    #[serde(flatten)]
+    pub config: Reference,
     /// Seed of the random streams.
     pub seed: u64,
 }
@@ -94,8 +126,8 @@ pub fn render_reference(
     frame: u32,
 ) -> ReferenceImage {
     let n = gbuffer.pixels.len();
-    let accel = if p.shadows { accel } else { None };
-    let key_t = if p.same_every_frame { 0 } else { frame as u64 };
+    let accel = if p.config.shadows { accel } else { None };
+    let key_t = if p.config.same_every_frame { 0 } else { frame as u64 };
     let width = width.max(1);
     let rows: Vec<(Vec<(Vec3, Vec3, f32)>, u64)> = gbuffer
         .pixels
@@ -142,8 +174,9 @@ fn shade_pixel(
         PrimaryHit::Miss { dir } => return ((env.lookup(dir), Vec3::ZERO, 0.0), 0),
         PrimaryHit::Hit { origin, normal, brdf } => (origin, normal, brdf.as_dvec3()),
     };
-    let m = p.spp.max(1);
-    let (n_env, n_cos) = if p.mis { (m.div_ceil(2), m / 2) } else { (m, 0) };
+    let m = p.config.spp.max(1);
+    let mis = p.config.mis;
+    let (n_env, n_cos) = if mis { (m.div_ceil(2), m / 2) } else { (m, 0) };
     let (r_env, r_cos) = (n_env as f64 / m as f64, n_cos as f64 / m as f64);
     let basis = onb(normal);
     let mut rng = stream([TAG ^ mix64(m as u64), p.seed, key_t, pixel]);
@@ -153,7 +186,7 @@ fn shade_pixel(
     let mut rays = 0u64;
     for k in 0..m {
         let xi = (uniform_f64(&mut rng), uniform_f64(&mut rng));
-        let drawn = if p.mis && k % 2 == 1 {
+        let drawn = if mis && k % 2 == 1 {
             let d = cosine_dir(basis, xi);
             Some((d, env.lookup(d), dist.pdf(d)))
         } else {
@@ -209,22 +242,17 @@ fn cosine_dir(basis: [Vec3A; 3], xi: (f64, f64)) -> Vec3 {
 
 /// Shades the current frame with the reference estimator into the framebuffer.
 pub struct ShadeReference {
-    /// Samples per pixel.
-    pub spp: u32,
-    /// Multiple importance sampling with cosine sampling.
-    pub mis: bool,
-    /// Common random numbers across frames.
-    pub same_every_frame: bool,
-    /// Trace shadow rays.
-    pub shadows: bool,
-    /// Per rendered frame: RMS over pixels of the luminance standard error.
-    stderr_rms: Vec<f64>,
+    /// The parameters and seed.
+    pub params: ReferenceParams,
+    /// Per rendered frame: RMS over pixels of the luminance standard error (`None` for a
+    /// frame read from the cache, which keeps only the half-sample difference).
+    stderr_rms: Vec<Option<f64>>,
 }
 
 impl ShadeReference {
-    /// The system with these parameters (the seed is the schedule's, read at run time).
-    pub fn new(spp: u32, mis: bool, same_every_frame: bool, shadows: bool) -> Self {
-        ShadeReference { spp, mis, same_every_frame, shadows, stderr_rms: Vec::new() }
+    /// The system with these parameters.
+    pub fn new(params: ReferenceParams) -> Self {
+        ShadeReference { params, stderr_rms: Vec::new() }
     }
 }
 
@@ -233,28 +261,46 @@ impl System for ShadeReference {
         "shade_reference"
     }
 
-    fn params(&self) -> String {
-        format!("spp={} mis={} same_every_frame={} shadows={} pixel=centre", self.spp, self.mis, self.same_every_frame, self.shadows)
+    fn role(&self) -> Role {
+        Role::Shader
+    }
+
+    fn params(&self) -> serde_json::Value {
+        let mut p = params_of(&self.params);
+        p["pixel"] = "centre".into();
+        p
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let t = res.frame;
-        let env = super::frame_env(world, t, "shade_reference")?;
-        let dist = Distribution2D::new(&env);
-        let gbuffer =
-            res.gbuffer.as_ref().ok_or_else(|| Error::System { system: "shade_reference", message: "trace_primary did not run".into() })?;
-        let p = ReferenceParams {
-            spp: self.spp,
-            mis: self.mis,
-            same_every_frame: self.same_every_frame,
-            shadows: self.shadows,
-            seed: res.scene.schedule.seed,
-        };
-        let img = render_reference(gbuffer, &env, &dist, res.accel.as_ref(), res.camera.width as usize, &p, t);
-        let hits = gbuffer.hits.max(1) as f64;
-        self.stderr_rms.push((img.stderr.iter().map(|&s| s as f64 * s as f64).sum::<f64>() / hits).sqrt());
-        res.stats.shadow_rays.push(img.shadow_rays);
-        res.framebuffer = img.mean;
+        let p = self.params;
+        let (w, h) = (res.camera.width as usize, res.camera.height as usize);
+        // A frame an earlier run cached under the same key is read, not rendered.
+        if let Some(c) = res.reference_cache.as_mut().and_then(|c| c.read(t, w * h)) {
+            self.stderr_rms.push(None);
+            res.stats.shadow_rays.push(c.shadow_rays);
+            res.framebuffer = c.mean;
+            res.half_diff = Some(c.half_diff);
+        } else {
+            let gbuffer = res
+                .gbuffer
+                .as_ref()
+                .ok_or_else(|| Error::System { system: "shade_reference", message: "trace_primary did not run".into() })?;
+            let env = super::frame_env(world, t, "shade_reference")?;
+            let t0 = std::time::Instant::now();
+            let dist = Distribution2D::new(&env);
+            let img = render_reference(gbuffer, &env, &dist, res.accel.as_ref(), w, &p, t);
+            let seconds = t0.elapsed().as_secs_f64();
+            let hits = gbuffer.hits.max(1) as f64;
+            self.stderr_rms.push(Some((img.stderr.iter().map(|&s| s as f64 * s as f64).sum::<f64>() / hits).sqrt()));
+            if let Some(c) = res.reference_cache.as_mut() {
+                c.write(t, w, &img.mean, &img.half_diff, img.shadow_rays, seconds)?;
+            }
+            res.stats.shadow_rays.push(img.shadow_rays);
+            res.framebuffer = img.mean;
+            res.half_diff = Some(img.half_diff);
+        }
+        debug_assert_eq!(res.framebuffer.len(), w * h);
         res.reports.insert(
             self.name().into(),
             serde_json::json!({

@@ -18,18 +18,42 @@
 use crate::accel::Accel;
 use crate::envmap::EnvMap;
 use crate::resources::{ActiveLights, GBuffer, PrimaryHit, Resources, VisibilityCache};
-use crate::schedule::System;
+use crate::schedule::{params_of, Role, System};
 use crate::{Error, Result};
 use glam::{Vec3, Vec3A};
 use hecs::World;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The parameters of `shade_tiles`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tiles {
+    /// Tile side, pixels: the unit of parallel work and of ray coherence.
+    #[serde(default = "tile_size")]
+    pub tile_size: u32,
+    /// Trace shadow rays (off: every light is visible from every point).
+    #[serde(default = "yes")]
+    pub shadows: bool,
+}
+
+fn tile_size() -> u32 {
+    16
+}
+fn yes() -> bool {
+    true
+}
+
+impl Default for Tiles {
+    fn default() -> Self {
+        Tiles { tile_size: tile_size(), shadows: true }
+    }
+}
 
 /// Shades the current frame into the framebuffer.
 pub struct ShadeTiles {
-    /// Tile side, pixels.
-    pub tile_size: u32,
-    /// Trace shadow rays.
-    pub shadows: bool,
+    /// The parameters.
+    pub params: Tiles,
 }
 
 impl System for ShadeTiles {
@@ -37,8 +61,12 @@ impl System for ShadeTiles {
         "shade_tiles"
     }
 
-    fn params(&self) -> String {
-        format!("tile_size={} shadows={}", self.tile_size, self.shadows)
+    fn role(&self) -> Role {
+        Role::Shader
+    }
+
+    fn params(&self) -> serde_json::Value {
+        params_of(&self.params)
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
@@ -46,10 +74,11 @@ impl System for ShadeTiles {
         let env = super::frame_env(world, t, "shade_tiles")?;
         let gbuffer =
             res.gbuffer.as_ref().ok_or_else(|| Error::System { system: "shade_tiles", message: "trace_primary did not run".into() })?;
-        let accel = if self.shadows { res.accel.as_ref() } else { None };
+        let Tiles { tile_size, shadows } = self.params;
+        let accel = if shadows { res.accel.as_ref() } else { None };
         let (w, h) = (res.camera.width as usize, res.camera.height as usize);
-        let vis = if self.shadows { res.visibility.as_ref() } else { None };
-        let rays = shade_frame_with(gbuffer, &env, &res.active, accel, vis, w, h, self.tile_size as usize, &mut res.framebuffer);
+        let vis = if shadows { res.visibility.as_ref() } else { None };
+        let rays = shade_frame_with(gbuffer, &env, &res.active, accel, vis, w, h, tile_size as usize, &mut res.framebuffer);
         res.stats.shadow_rays.push(rays + vis.map_or(0, |v| v.rays_this_frame));
         Ok(())
     }

@@ -13,7 +13,7 @@
 //! 512×512), in 8×8-pixel blocks of one word (see [`VisibilityCache`]).
 
 use crate::resources::{PrimaryHit, Resources, VisibilityCache};
-use crate::schedule::System;
+use crate::schedule::{Role, System};
 use crate::Result;
 use glam::Vec3A;
 use hecs::World;
@@ -30,7 +30,11 @@ impl System for CacheVisibility {
         "cache_visibility"
     }
 
-    fn params(&self) -> String {
+    fn role(&self) -> Role {
+        Role::Visibility
+    }
+
+    fn params(&self) -> serde_json::Value {
         "1 bit/pixel/live light, static camera and geometry".into()
     }
 

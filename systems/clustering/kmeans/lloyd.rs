@@ -11,7 +11,7 @@
 
 use super::assign::{step_brute, step_hamerly, Drift, Neighbours, Slot, NONE};
 use super::metric::{Metric, Point};
-use super::{init, Assignment, KMeansInit, CHUNK};
+use super::{init, KMeans, KMeansInit, CHUNK};
 use crate::rng::mix64;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -28,23 +28,6 @@ pub const DEGENERATE_MEAN: f64 = 1e-6;
 /// built only while `k ≤ n / NEIGHBOUR_BUDGET` (at most an eighth of a brute-force step),
 /// beyond which Hamerly runs with its lower bounds alone and full rescans.
 const NEIGHBOUR_BUDGET: usize = 4;
-
-/// What the iteration runs with.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct KMeansOptions {
-    /// Number of clusters.
-    pub k: usize,
-    /// The metric weights.
-    pub metric: Metric,
-    /// Largest number of assignment steps (≥ 1).
-    pub max_iterations: u32,
-    /// How the first centroids are chosen.
-    pub init: KMeansInit,
-    /// Brute force or Hamerly.
-    pub assignment: Assignment,
-    /// Seed of the initialisation.
-    pub seed: u64,
-}
 
 /// Why the iteration stopped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -266,10 +249,12 @@ fn distance_sum(points: &[Point], slots: &[Slot], centroids: &[Point], metric: &
     partial.iter().sum()
 }
 
-/// Cluster `points` into `opts.k` clusters. With `k ≥ n` each point is its own cluster
-/// (no iteration; `stop` is [`StopReason::Trivial`]).
-pub fn kmeans(points: &[Point], opts: &KMeansOptions) -> KMeansResult {
-    let (n, k, metric) = (points.len(), opts.k, &opts.metric);
+/// Cluster `points` into `cfg.k` clusters (`k = 0` acts as 1), the initial centres drawn
+/// with `seed`. With `k ≥ n` each point is its own cluster (no iteration; `stop` is
+/// [`StopReason::Trivial`]).
+pub fn kmeans(points: &[Point], cfg: &KMeans, seed: u64) -> KMeansResult {
+    let metric = &cfg.metric();
+    let (n, k) = (points.len(), cfg.k.max(1) as usize);
     let mut result = KMeansResult {
         assignment: Vec::new(),
         centroids: Vec::new(),
@@ -289,10 +274,10 @@ pub fn kmeans(points: &[Point], opts: &KMeansOptions) -> KMeansResult {
         result.centroids = points.to_vec();
         return result;
     }
-    let seeds = match opts.init {
-        KMeansInit::Random => init::random(n, k, opts.seed),
+    let seeds = match cfg.init {
+        KMeansInit::Random => init::random(n, k, seed),
         KMeansInit::PlusPlus => {
-            let (seeds, evals) = init::plus_plus(points, k, metric, opts.seed);
+            let (seeds, evals) = init::plus_plus(points, k, metric, seed);
             result.init_evals = evals;
             seeds
         }
@@ -301,7 +286,7 @@ pub fn kmeans(points: &[Point], opts: &KMeansOptions) -> KMeansResult {
     let mut slots = vec![Slot::UNSET; n];
     let mut previous = vec![NONE; n];
     let mut detector = CycleDetector::new();
-    let hamerly = opts.assignment == Assignment::Hamerly;
+    let hamerly = cfg.accelerate;
     let use_nb = hamerly && k.saturating_mul(NEIGHBOUR_BUDGET) <= n;
     let neighbours = |c: &[Point], result: &mut KMeansResult| {
         use_nb.then(|| {
@@ -338,7 +323,7 @@ pub fn kmeans(points: &[Point], opts: &KMeansOptions) -> KMeansResult {
             result.stop = StopReason::Cycle { first, period: it - first };
             break;
         }
-        if it >= opts.max_iterations {
+        if it >= cfg.max_iterations.max(1) {
             result.stop = StopReason::MaxIterations;
             break;
         }

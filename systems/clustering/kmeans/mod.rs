@@ -54,12 +54,13 @@ mod init;
 mod lloyd;
 mod metric;
 
-pub use lloyd::{fingerprint, kmeans, CycleDetector, KMeansOptions, KMeansResult, StopReason, DEGENERATE_MEAN, MARGIN};
+pub use lloyd::{fingerprint, kmeans, CycleDetector, KMeansResult, StopReason, DEGENERATE_MEAN, MARGIN};
 pub use metric::{angle_term, points, LuminanceNorm, Metric, Point, Terms};
 
 use crate::components::{Cluster, ClusterId, Lifetime, Light, RadianceTrack, Sample};
 use crate::resources::Resources;
-use crate::schedule::System;
+use crate::scene::validate::{count, non_negative, Invalid};
+use crate::schedule::{params_of, Role, System};
 use crate::{Error, Result};
 use glam::DVec3;
 use hecs::{Entity, World};
@@ -69,6 +70,78 @@ use std::time::Instant;
 /// Points per parallel work item. Fixed, so partitions — and results — do not depend on
 /// the thread count.
 pub const CHUNK: usize = 4096;
+
+/// The parameters of `cluster_kmeans`, as written in RON (the table above).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KMeans {
+    /// Number of clusters (= lights).
+    pub k: u32,
+    /// Weight α of the position term.
+    #[serde(default = "default_alpha")]
+    pub alpha: f32,
+    /// Weight β of the luminance term.
+    #[serde(default = "default_beta")]
+    pub beta: f32,
+    /// Weight γ of the time term.
+    #[serde(default = "default_gamma")]
+    pub gamma: f32,
+    /// Cap on assignment steps.
+    #[serde(default = "default_max_iterations")]
+    pub max_iterations: u32,
+    /// Seed of the initial centres; `None` uses the schedule's seed.
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// How the first centres are chosen.
+    #[serde(default)]
+    pub init: KMeansInit,
+    /// Linear or log luminance in the metric.
+    #[serde(default)]
+    pub luminance: LuminanceScale,
+    /// Eq. 8 span average, or per-frame sums.
+    #[serde(default)]
+    pub radiance: RadianceMode,
+    /// Hamerly's bounds (`true`) or brute force; the result is the same.
+    #[serde(default = "default_accelerate")]
+    pub accelerate: bool,
+}
+
+impl KMeans {
+    /// The paper's setting with `k` clusters: α=3, β=3, γ=1, random init, linear luminance,
+    /// Eq. 8 radiance, Hamerly assignment, at most [`DEFAULT_MAX_ITERATIONS`] steps, the
+    /// schedule's seed.
+    pub const fn paper(k: u32) -> KMeans {
+        KMeans {
+            k,
+            alpha: 3.0,
+            beta: 3.0,
+            gamma: 1.0,
+            max_iterations: DEFAULT_MAX_ITERATIONS,
+            seed: None,
+            init: KMeansInit::Random,
+            luminance: LuminanceScale::Linear,
+            radiance: RadianceMode::SpanAverage,
+            accelerate: true,
+        }
+    }
+
+    /// The metric weights α, β, γ.
+    pub fn metric(&self) -> Metric {
+        Metric { alpha: self.alpha as f64, beta: self.beta as f64, gamma: self.gamma as f64 }
+    }
+
+    /// Range checks, naming `field` on failure.
+    pub fn validate(&self, field: &str) -> Result<(), Invalid> {
+        count(&format!("{field}.k"), self.k as u64, 1, 1 << 26)?;
+        non_negative(&format!("{field}.alpha"), self.alpha)?;
+        non_negative(&format!("{field}.beta"), self.beta)?;
+        non_negative(&format!("{field}.gamma"), self.gamma)?;
+        if self.alpha + self.beta + self.gamma <= 0.0 {
+            return Err((format!("{field}.alpha"), "at least one of alpha, beta, gamma must be > 0".into()));
+        }
+        count(&format!("{field}.max_iterations"), self.max_iterations as u64, 1, 1_000_000)
+    }
+}
 
 /// How the first k centroids are chosen.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -101,76 +174,23 @@ pub enum RadianceMode {
     PerFrame,
 }
 
-/// Which assignment step runs; both give identical results.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Assignment {
-    /// Hamerly's bounds: skips the distances the triangle inequality makes unnecessary.
-    #[default]
-    Hamerly,
-    /// Every sample against every centroid, every iteration.
-    BruteForce,
-}
-
-/// The parameters of `cluster_kmeans`, resolved (the seed is known).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct KMeansParams {
-    /// Number of clusters.
-    pub k: u32,
-    /// Metric weights α, β, γ.
-    pub metric: Metric,
-    /// Cap on assignment steps (≥ 1).
-    pub max_iterations: u32,
-    /// Seed of the initial centres.
-    pub seed: u64,
-    /// Initialisation.
-    pub init: KMeansInit,
-    /// Luminance term's scale.
-    pub luminance: LuminanceScale,
-    /// How radiance is spread over a lifetime.
-    pub radiance: RadianceMode,
-    /// Assignment algorithm.
-    pub assignment: Assignment,
-}
-
-impl KMeansParams {
-    /// The paper's setting with `k` clusters: α=3, β=3, γ=1, random init, linear luminance,
-    /// Eq. 8 radiance, Hamerly assignment, at most [`DEFAULT_MAX_ITERATIONS`] steps.
-    pub const fn paper(k: u32, seed: u64) -> KMeansParams {
-        KMeansParams {
-            k,
-            metric: Metric::PAPER,
-            max_iterations: DEFAULT_MAX_ITERATIONS,
-            seed,
-            init: KMeansInit::Random,
-            luminance: LuminanceScale::Linear,
-            radiance: RadianceMode::SpanAverage,
-            assignment: Assignment::Hamerly,
-        }
-    }
-}
-
-/// Default α (paper).
-pub fn default_alpha() -> f32 {
+fn default_alpha() -> f32 {
     3.0
 }
-/// Default β (paper).
-pub fn default_beta() -> f32 {
+fn default_beta() -> f32 {
     3.0
 }
-/// Default γ (paper).
-pub fn default_gamma() -> f32 {
+fn default_gamma() -> f32 {
     1.0
 }
 /// Default cap on assignment steps: k-means with this metric converges slowly on a moving
 /// sun (≈110 steps at 100 frames × 1024 samples, k = 512), and Hamerly steps are cheap.
 pub const DEFAULT_MAX_ITERATIONS: u32 = 300;
 
-/// Default cap on assignment steps ([`DEFAULT_MAX_ITERATIONS`]).
-pub fn default_max_iterations() -> u32 {
+fn default_max_iterations() -> u32 {
     DEFAULT_MAX_ITERATIONS
 }
-/// Default of `accelerate`.
-pub fn default_accelerate() -> bool {
+fn default_accelerate() -> bool {
     true
 }
 
@@ -202,25 +222,17 @@ pub struct ClusteringOutput {
     pub lights: Vec<MadeLight>,
 }
 
-/// Cluster `samples` (any order; they are sorted by id first) into lights. `frame_count` is
-/// F; a sample from a later frame raises it to `max frame + 1` so `T` stays in [0, 1).
-pub fn cluster_samples(samples: &[Sample], frame_count: u32, params: &KMeansParams) -> Result<ClusteringOutput> {
+/// Cluster `samples` (any order; they are sorted by id first) into lights, the initial
+/// centres drawn with `seed`. `frame_count` is F; a sample from a later frame raises it to
+/// `max frame + 1` so `T` stays in [0, 1).
+pub fn cluster_samples(samples: &[Sample], frame_count: u32, params: &KMeans, seed: u64) -> Result<ClusteringOutput> {
     let mut order: Vec<usize> = (0..samples.len()).collect();
     order.sort_by_key(|&i| samples[i].id);
     let sorted: Vec<Sample> = order.iter().map(|&i| samples[i]).collect();
     let frames = sorted.iter().map(|s| s.frame.saturating_add(1)).max().unwrap_or(1).max(frame_count).max(1);
     let norm = LuminanceNorm::new(&sorted, params.luminance);
     let pts = points(&sorted, frames, &norm)?;
-    let opts = KMeansOptions {
-        // k = 0 cannot come from a scene (validation); through the API it acts as 1.
-        k: params.k.max(1) as usize,
-        metric: params.metric,
-        max_iterations: params.max_iterations.max(1),
-        init: params.init,
-        assignment: params.assignment,
-        seed: params.seed,
-    };
-    let result = kmeans(&pts, &opts);
+    let result = kmeans(&pts, params, seed);
 
     // Dense ids in order of first member: samples are in id order, so the first sample seen
     // of a cluster is its smallest id.
@@ -266,7 +278,7 @@ pub fn cluster_samples(samples: &[Sample], frame_count: u32, params: &KMeansPara
             members: count[j],
         });
         lights.push(MadeLight {
-            light: Light { id: j as u32, dir, radiance: (sum[j] / lifetime.frames() as f64).as_vec3() },
+            light: Light { id: j as u32, dir, radiance: (sum[j] / lifetime.frames() as f64).as_vec3(), members: count[j] },
             lifetime,
             track: tracks.as_ref().map(|t| RadianceTrack(t[j].iter().map(|v| v.as_vec3()).collect())),
         });
@@ -278,22 +290,23 @@ pub fn cluster_samples(samples: &[Sample], frame_count: u32, params: &KMeansPara
     Ok(ClusteringOutput { result, norm, frames, ids, clusters, lights })
 }
 
-/// The report `cluster_kmeans` files under `res.reports["cluster_kmeans"]`.
-pub fn report(out: &ClusteringOutput, params: &KMeansParams, seconds: f64) -> serde_json::Value {
+/// The report `cluster_kmeans` files under `res.reports["cluster_kmeans"]`: the
+/// parameters (with the seed used) and what the iteration did.
+pub fn report(out: &ClusteringOutput, params: &KMeans, seed: u64, seconds: f64) -> serde_json::Value {
     let r = &out.result;
     let n = r.assignment.len() as u64;
     let (cycle_first, cycle_period) = match r.stop {
         StopReason::Cycle { first, period } => (Some(first), Some(period)),
         _ => (None, None),
     };
-    serde_json::json!({
-        "k": params.k,
+    let mut report = params_of(params);
+    report["seed"] = seed.into();
+    let results = serde_json::json!({
         "samples": n,
         "clusters": out.clusters.len(),
         "frames": out.frames,
         "iterations": r.iterations,
         "stop": r.stop.as_str(),
-        "converged": matches!(r.stop, StopReason::Converged | StopReason::Trivial),
         "cycle_first": cycle_first,
         "cycle_period": cycle_period,
         "changes": r.changes,
@@ -308,22 +321,20 @@ pub fn report(out: &ClusteringOutput, params: &KMeansParams, seconds: f64) -> se
         "degenerate_means": r.degenerate_means,
         "max_luminance": out.norm.max,
         "log_reference_luminance": out.norm.reference,
-        "alpha": params.metric.alpha,
-        "beta": params.metric.beta,
-        "gamma": params.metric.gamma,
-        "init": params.init,
-        "luminance": params.luminance,
-        "radiance": params.radiance,
-        "assignment": params.assignment,
-        "seed": params.seed,
         "seconds": seconds,
-    })
+    });
+    if let (Some(m), serde_json::Value::Object(results)) = (report.as_object_mut(), results) {
+        m.extend(results);
+    }
+    report
 }
 
 /// Clusters every sample of every frame into lights (see the module doc).
 pub struct ClusterKMeans {
     /// The parameters.
-    pub params: KMeansParams,
+    pub params: KMeans,
+    /// Seed of the initial centres (the parameters' own, else the schedule's).
+    pub seed: u64,
 }
 
 impl System for ClusterKMeans {
@@ -331,36 +342,34 @@ impl System for ClusterKMeans {
         "cluster_kmeans"
     }
 
-    fn params(&self) -> String {
-        let p = &self.params;
-        format!(
-            "k={} alpha={} beta={} gamma={} max_iterations={} seed={} init={:?} luminance={:?} radiance={:?} accelerate={}",
-            p.k,
-            p.metric.alpha,
-            p.metric.beta,
-            p.metric.gamma,
-            p.max_iterations,
-            p.seed,
-            p.init,
-            p.luminance,
-            p.radiance,
-            p.assignment == Assignment::Hamerly
-        )
+    fn role(&self) -> Role {
+        Role::Clusterer
+    }
+
+    fn params(&self) -> serde_json::Value {
+        let mut p = params_of(&self.params);
+        p["seed"] = self.seed.into();
+        p
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let t0 = Instant::now();
         let (entities, samples): (Vec<Entity>, Vec<Sample>) = world.query::<(Entity, &Sample)>().iter().map(|(e, s)| (e, *s)).unzip();
-        let out = cluster_samples(&samples, res.frame_count, &self.params)?;
+        let out = cluster_samples(&samples, res.frame_count, &self.params, self.seed)?;
         for (&e, &id) in entities.iter().zip(&out.ids) {
             world.insert_one(e, ClusterId(id)).map_err(|err| Error::System { system: "cluster_kmeans", message: err.to_string() })?;
         }
         world.spawn_batch(out.clusters.iter().map(|c| (*c,)));
-        let (tracked, plain): (Vec<&MadeLight>, Vec<&MadeLight>) = out.lights.iter().partition(|l| l.track.is_some());
-        world.spawn_batch(plain.into_iter().map(|l| (l.light, l.lifetime)));
-        world.spawn_batch(tracked.into_iter().map(|l| (l.light, l.lifetime, l.track.clone().unwrap_or(RadianceTrack(Vec::new())))));
+        spawn_lights(world, &out.lights);
         res.stats.lights += out.lights.len() as u64;
-        res.reports.insert(self.name().into(), report(&out, &self.params, t0.elapsed().as_secs_f64()));
+        res.reports.insert(self.name().into(), report(&out, &self.params, self.seed, t0.elapsed().as_secs_f64()));
         Ok(())
     }
+}
+
+/// Spawn made lights, those with a radiance track with it.
+pub fn spawn_lights(world: &mut World, lights: &[MadeLight]) {
+    let (tracked, plain): (Vec<&MadeLight>, Vec<&MadeLight>) = lights.iter().partition(|l| l.track.is_some());
+    world.spawn_batch(plain.into_iter().map(|l| (l.light, l.lifetime)));
+    world.spawn_batch(tracked.into_iter().map(|l| (l.light, l.lifetime, l.track.clone().unwrap_or(RadianceTrack(Vec::new())))));
 }
