@@ -11,10 +11,10 @@ use dibl_ecs::components::Sample;
 use dibl_ecs::resources::Resources;
 use dibl_ecs::scene::{EnvironmentConfig, Scene};
 use dibl_ecs::schedule::System;
-use dibl_ecs::systems::clustering::kmeans::{cluster_samples, ClusteringOutput, KMeansParams};
-use dibl_ecs::systems::clustering::Assignment;
+use dibl_ecs::systems::clustering::kmeans::{cluster_samples, ClusteringOutput};
+use dibl_ecs::systems::clustering::KMeans;
 use dibl_ecs::systems::environment::LoadEnvironment;
-use dibl_ecs::systems::sampling::{self, SamplerConfig, XiPattern};
+use dibl_ecs::systems::sampling::{Draw, SamplerConfig, XiPattern};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -26,16 +26,20 @@ const K: u32 = 512;
 /// through the same systems `play` runs.
 fn sun_sky_samples(frames: u32) -> (Vec<Sample>, u32) {
     let mut scene = Scene::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/sun-sky.ron"))).expect("scenes/sun-sky.ron loads");
-    if let EnvironmentConfig::SunSky { frames: f, .. } = &mut scene.file.environment {
+    if let EnvironmentConfig::SunSky { frames: f, .. } = &mut scene.environment {
         *f = frames;
     }
-    scene.schedule.sampler = SamplerConfig::Importance { samples: SAMPLES_PER_FRAME, xi: XiPattern::Independent, same_every_frame: false };
+    // The frame count is resolved from the environment at parse time: keep it in step.
+    scene.frame_count = scene.environment.frame_count();
+    scene.run.frames = 0..scene.frame_count;
+    scene.schedule.sampler =
+        SamplerConfig::Importance(Draw { samples: SAMPLES_PER_FRAME, xi: XiPattern::Independent, same_every_frame: false });
     let seed = scene.schedule.seed;
     let sampler = scene.schedule.sampler.clone();
     let mut res = Resources::new(Arc::new(scene), std::env::temp_dir());
     let mut world = hecs::World::new();
     LoadEnvironment { all_frames: true }.run(&mut world, &mut res).expect("environment");
-    sampling::build(&sampler, seed).run(&mut world, &mut res).expect("sampling");
+    sampler.build(seed).run(&mut world, &mut res).expect("sampling");
     let samples: Vec<Sample> = world.query::<&Sample>().iter().copied().collect();
     (samples, res.frame_count)
 }
@@ -54,14 +58,15 @@ struct Row {
     out: ClusteringOutput,
 }
 
-fn run(samples: &[Sample], frames: u32, assignment: Assignment, runs: usize) -> (f64, ClusteringOutput) {
+/// Cluster with seed 1; `accelerate` = Hamerly's bounds, else brute force.
+fn run(samples: &[Sample], frames: u32, accelerate: bool, runs: usize) -> (f64, ClusteringOutput) {
     let max_iterations = env_list("DIBL_BENCH_MAXIT", &[300])[0].max(1);
-    let params = KMeansParams { assignment, max_iterations, ..KMeansParams::paper(K, 1) };
+    let params = KMeans { accelerate, max_iterations, ..KMeans::paper(K) };
     let mut times = Vec::new();
     let mut last = None;
     for _ in 0..runs {
         let t0 = Instant::now();
-        let out = cluster_samples(samples, frames, &params).expect("clustering");
+        let out = cluster_samples(samples, frames, &params, 1).expect("clustering");
         times.push(t0.elapsed().as_secs_f64());
         last = Some(out);
     }
@@ -84,12 +89,12 @@ fn main() {
         let (samples, f) = sun_sky_samples(frames);
         eprintln!("{frames} frames: {} samples in {:.1} s", samples.len(), t0.elapsed().as_secs_f64());
         let cheap = frames <= 100;
-        let (seconds, fast) = run(&samples, f, Assignment::Hamerly, if cheap { runs } else { 1 });
+        let (seconds, fast) = run(&samples, f, true, if cheap { runs } else { 1 });
         eprintln!("  hamerly {seconds:.2} s, {} iterations ({})", fast.result.iterations, fast.result.stop.as_str());
         rows.push(Row { frames, samples: samples.len(), mode: "Hamerly", runs: if cheap { runs } else { 1 }, seconds, out: fast });
         if frames <= brute_max {
             let brute_runs = if frames <= 10 { runs } else { 1 };
-            let (seconds, slow) = run(&samples, f, Assignment::BruteForce, brute_runs);
+            let (seconds, slow) = run(&samples, f, false, brute_runs);
             eprintln!("  brute {seconds:.2} s");
             let fast = &rows.last().expect("pushed").out;
             let same = slow.result.assignment == fast.result.assignment

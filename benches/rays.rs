@@ -105,13 +105,13 @@ fn main() {
     std::fs::create_dir_all(&dir).unwrap();
     let church = {
         let s = Scene::embedded().unwrap();
-        let meshes: Vec<Mesh> = s.file.geometry.iter().map(|g| geometry::load(g, &s.assets).unwrap().0).collect();
+        let meshes: Vec<Mesh> = s.geometry.iter().map(|g| geometry::load(g, &s.assets).unwrap().0).collect();
         let mut m = Mesh::default();
         for x in meshes {
             m.triangles.extend(x.triangles);
             m.albedo.extend(x.albedo);
         }
-        (m, s.file.camera.clone())
+        (m, s.camera.clone())
     };
     let grid_cam =
         CameraConfig { eye: [0.0, 25.0, 60.0], target: [0.0, 0.0, 0.0], up: [0.0, 1.0, 0.0], fov_y: 50.0, width: 512, height: 512 };

@@ -6,9 +6,10 @@
 //! `cargo bench --bench render` (add `-- --runs 5` for more runs).
 
 use dibl_ecs::app::{play, PlayOptions, Played};
-use dibl_ecs::scene::{Format, Scene};
+use dibl_ecs::scene::{Format, Overrides, Scene};
+use dibl_ecs::schedule::Role;
 use dibl_ecs::systems::clustering::ClustererConfig;
-use dibl_ecs::systems::sampling::{SamplerConfig, XiPattern};
+use dibl_ecs::systems::sampling::{Draw, SamplerConfig, XiPattern};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
@@ -18,19 +19,20 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// The built-in scene with only EXR output (keeps PNG/GIF encoding out of the timings).
 fn scene(variant: &str) -> Scene {
     let mut s = Scene::embedded().unwrap().with_variant(variant).unwrap();
-    s.file.output.formats = vec![Format::Exr];
+    s.output.formats = vec![Format::Exr];
     s
 }
 
 fn run(threads: usize, scene: Scene, out: &std::path::Path, no_reuse: bool) -> Played {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-    pool.install(|| play(scene, &PlayOptions { out: Some(out.to_path_buf()), no_reuse, ..Default::default() })).unwrap()
+    let scene = scene.resolve(&Overrides { no_reuse, ..Default::default() }).unwrap();
+    pool.install(|| play(scene, &PlayOptions { out: Some(out.to_path_buf()), ..Default::default() })).unwrap()
 }
 
-/// Seconds of shading per frame: shade_tiles plus cache_visibility.
+/// Seconds of shading over all frames: shade_tiles plus cache_visibility (the systems that
+/// trace shadow rays and shade).
 fn shading_secs(p: &Played) -> f64 {
-    let t = &p.resources.timings;
-    t.per_frame_of("shade_tiles") + t.per_frame_of("cache_visibility")
+    p.resources.timings.frame_seconds(Role::renders).iter().sum()
 }
 
 fn main() {
@@ -79,13 +81,16 @@ fn main() {
         let (mut ms, mut mrays) = (vec![], vec![]);
         for _ in 0..runs {
             let mut s = scene("per-frame");
-            s.file.camera.width = 512;
-            s.file.camera.height = 512;
-            s.schedule.sampler = SamplerConfig::Importance { samples: 200, xi: XiPattern::Independent, same_every_frame: false };
+            s.camera.width = 512;
+            s.camera.height = 512;
+            s.schedule.sampler = SamplerConfig::Importance(Draw { samples: 200, xi: XiPattern::Independent, same_every_frame: false });
             s.schedule.clusterer = ClustererConfig::PerFrame;
-            if let dibl_ecs::scene::EnvironmentConfig::SunSky { frames, .. } = &mut s.file.environment {
+            if let dibl_ecs::scene::EnvironmentConfig::SunSky { frames, .. } = &mut s.environment {
                 *frames = 8;
             }
+            // The frame count is resolved from the environment at parse time: keep it in step.
+            s.frame_count = s.environment.frame_count();
+            s.run.frames = 0..s.frame_count;
             let p = run(threads, s, &out, false);
             let frames = p.resources.stats.shadow_rays.len() as f64;
             let rays: u64 = p.resources.stats.shadow_rays.iter().sum();

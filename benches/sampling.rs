@@ -5,7 +5,7 @@
 
 use dibl_ecs::envmap::sky::{render_sky, SkyParams};
 use dibl_ecs::envmap::{Distribution2D, EnvMap};
-use dibl_ecs::systems::sampling::{draw_frame, XiPattern};
+use dibl_ecs::systems::sampling::{draw_frame, Draw, XiPattern};
 use std::time::Instant;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -42,7 +42,7 @@ fn main() {
             let rates = (0..5)
                 .map(|_| {
                     let t0 = Instant::now();
-                    std::hint::black_box(draw_frame(&map, &dist, 0, n, xi, 1, false));
+                    std::hint::black_box(draw_frame(&map, &dist, 0, &Draw { samples: n, xi, same_every_frame: false }, 1));
                     n as f64 / t0.elapsed().as_secs_f64() / 1e6
                 })
                 .collect();

@@ -9,30 +9,34 @@
 use dibl_ecs::app::{play, PlayOptions};
 use dibl_ecs::resources::Resources;
 use dibl_ecs::scene::{EnvironmentConfig, Format, GeometryConfig, Scene};
+use dibl_ecs::schedule::Role;
 use dibl_ecs::systems::clustering::ClustererConfig;
 use dibl_ecs::systems::sampling::SamplerConfig;
 
 fn base() -> Scene {
     let mut s = Scene::embedded().unwrap();
-    s.file.output.formats = vec![Format::Exr];
+    s.output.formats = vec![Format::Exr];
     s
 }
 
 fn set_frames(s: &mut Scene, n: u32) {
-    if let EnvironmentConfig::SunSky { frames, .. } = &mut s.file.environment {
+    if let EnvironmentConfig::SunSky { frames, .. } = &mut s.environment {
         *frames = n;
     }
+    // The frame count is resolved from the environment at parse time: keep it in step.
+    s.frame_count = s.environment.frame_count();
+    s.run.frames = 0..s.frame_count;
 }
 
 fn set_samples(s: &mut Scene, n: u32) {
-    if let SamplerConfig::Importance { samples, .. } = &mut s.schedule.sampler {
-        *samples = n;
+    if let SamplerConfig::Importance(d) = &mut s.schedule.sampler {
+        d.samples = n;
     }
 }
 
 fn set_k(s: &mut Scene, n: u32) {
-    if let ClustererConfig::KMeans { k, .. } = &mut s.schedule.clusterer {
-        *k = n;
+    if let ClustererConfig::KMeans(p) = &mut s.schedule.clusterer {
+        p.k = n;
     }
 }
 
@@ -42,7 +46,9 @@ fn row(label: &str, scene: Scene) {
     let r: &Resources = &p.resources;
     let stage = |n: &str| r.timings.preprocess.iter().filter(|(s, _)| s == n).map(|(_, t)| t).sum::<f64>();
     let frames = r.stats.shadow_rays.len().max(1) as f64;
-    let per_frame = ["activate_lights", "cache_visibility", "shade_tiles"].iter().map(|s| r.timings.per_frame_of(s)).sum::<f64>() / frames;
+    // Activation, shadow reuse and shading (activate_lights, cache_visibility, shade_tiles).
+    let per_frame =
+        r.timings.frame_seconds(|role| matches!(role, Role::Activation | Role::Visibility | Role::Shader)).iter().sum::<f64>() / frames;
     let it = r
         .reports
         .get("cluster_kmeans")
@@ -82,14 +88,14 @@ fn main() {
     }
     for n in [128, 256, 512] {
         let mut s = base();
-        s.file.camera.width = n;
-        s.file.camera.height = n;
+        s.camera.width = n;
+        s.camera.height = n;
         row(&format!("resolution {n}²"), s);
     }
     for segments in [16, 256, 1024] {
         // The church plus a tessellated sphere: 16 → ~250, 256 → ~65 k, 1024 → ~1 M triangles.
         let mut s = base();
-        s.file.geometry.push(GeometryConfig::Sphere { center: [-7.0, 1.5, 3.0], radius: 1.5, albedo: [0.6, 0.6, 0.6], segments });
+        s.geometry.push(GeometryConfig::Sphere { center: [-7.0, 1.5, 3.0], radius: 1.5, albedo: [0.6, 0.6, 0.6], segments });
         row(&format!("sphere segments {segments}"), s);
     }
 }

@@ -1,4 +1,4 @@
-//! The pinhole camera (DESIGN §3): image x grows to the viewer's right, y downward, pixel
+//! The pinhole camera: image x grows to the viewer's right, y downward, pixel
 //! centres at +0.5, vertical field of view in degrees.
 
 use crate::scene::CameraConfig;

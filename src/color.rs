@@ -3,10 +3,23 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
-/// Rec. 709 / sRGB luminance of linear RGB (weights 0.2126, 0.7152, 0.0722).
+/// Rec. 709 / sRGB luminance weights of linear R, G, B: the one definition of luminance
+/// (metrics, sampling pdfs, the clustering metric, figures).
+pub const LUMINANCE_WEIGHTS: [f64; 3] = [0.2126, 0.7152, 0.0722];
+
+/// Rec. 709 / sRGB luminance of linear RGB ([`LUMINANCE_WEIGHTS`]), in f32.
 #[inline]
 pub fn luminance(c: Vec3) -> f32 {
-    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+    let w = LUMINANCE_WEIGHTS.map(|x| x as f32);
+    w[0] * c.x + w[1] * c.y + w[2] * c.z
+}
+
+/// Rec. 709 / sRGB luminance of linear RGB ([`LUMINANCE_WEIGHTS`]), in f64: texels near
+/// `f32::MAX` would overflow an f32 sum.
+#[inline]
+pub fn luminance_f64(c: Vec3) -> f64 {
+    let w = LUMINANCE_WEIGHTS;
+    w[0] * c.x as f64 + w[1] * c.y as f64 + w[2] * c.z as f64
 }
 
 /// The curve that maps exposed linear radiance to display [0, 1] for previews.

@@ -307,7 +307,8 @@ fn run_method(
     }
     let schedule = s.schedule.clone();
     let dir = out_dir.join(dir_name(name));
-    let played = app::play(s, &PlayOptions { out: Some(dir.clone()), progress: opts.progress, truth: Some(truth.clone()), reference_cache: None })?;
+    let played =
+        app::play(s, &PlayOptions { out: Some(dir.clone()), progress: opts.progress, truth: Some(truth.clone()), reference_cache: None })?;
     let r = played.resources;
     let setup_seconds = r.timings.preprocess_seconds(|role| role == Role::Setup);
     let preprocess_seconds = r.timings.preprocess_seconds(Role::is_method_cost);

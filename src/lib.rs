@@ -18,7 +18,10 @@
 //!
 //! Conventions (lat-long mapping, pdfs, camera) are set out in `docs/design.md`.
 #![warn(missing_docs)]
+// The one module with `unsafe` is the ray kernel (AVX intrinsics behind runtime checks).
+#![deny(unsafe_code)]
 
+#[allow(unsafe_code)]
 pub mod accel;
 pub mod app;
 pub mod camera;

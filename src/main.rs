@@ -118,7 +118,8 @@ fn run(cli: Cli) -> Result<()> {
                 return Ok(());
             }
             let name = s.path.display().to_string();
-            let played = app::play(s, &PlayOptions { out, progress: true, ..Default::default() }).with_context(|| format!("playing {name}"))?;
+            let played =
+                app::play(s, &PlayOptions { out, progress: true, ..Default::default() }).with_context(|| format!("playing {name}"))?;
             print!("{}", app::summary(&played));
             println!("frames: {}", played.out_dir.join("frames").display());
         }

@@ -155,7 +155,12 @@ impl Schedule {
         [("preprocess", &self.preprocess), ("per_frame", &self.per_frame), ("finish", &self.finish)]
             .iter()
             .flat_map(|(stage, systems)| {
-                systems.iter().map(move |s| PlanEntry { stage: stage.to_string(), system: s.name().to_string(), role: s.role(), params: s.params() })
+                systems.iter().map(move |s| PlanEntry {
+                    stage: stage.to_string(),
+                    system: s.name().to_string(),
+                    role: s.role(),
+                    params: s.params(),
+                })
             })
             .collect()
     }

@@ -72,8 +72,9 @@ impl ReferenceCache {
             return None;
         }
         let [mean, diff, stats] = self.paths(t);
-        let read =
-            |p: &Path| -> Option<Vec<Vec3>> { decode_env(p, &std::fs::read(p).ok()?, DEFAULT_MAX_TEXELS).ok().filter(|m| m.texels.len() == pixels).map(|m| m.texels) };
+        let read = |p: &Path| -> Option<Vec<Vec3>> {
+            decode_env(p, &std::fs::read(p).ok()?, DEFAULT_MAX_TEXELS).ok().filter(|m| m.texels.len() == pixels).map(|m| m.texels)
+        };
         let s: CachedStats = serde_json::from_slice(&std::fs::read(stats).ok()?).ok()?;
         let frame = CachedReference { mean: read(&mean)?, half_diff: read(&diff)?, shadow_rays: s.shadow_rays };
         self.log.push(ReferenceFrameLog { frame: t, seconds: s.seconds, shadow_rays: s.shadow_rays, cached: true });

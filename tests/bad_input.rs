@@ -219,7 +219,7 @@ fn mutation_fuzz_of_parser_and_validation_finds_no_panic() {
             let text: String = text.into_iter().collect();
             let result = std::panic::catch_unwind(|| match parse(&text) {
                 Ok(s) => {
-                    let _ = dibl_ecs::app::plan(&s, &Default::default());
+                    let _ = dibl_ecs::app::plan(&s);
                     true
                 }
                 Err(e) => {

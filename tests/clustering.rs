@@ -6,14 +6,14 @@ use dibl_ecs::components::{Cluster, ClusterId, EnvFrame, Lifetime, Light, Radian
 use dibl_ecs::resources::Resources;
 use dibl_ecs::rng::{stream, uniform_f64};
 use dibl_ecs::scene::{Assets, EnvironmentConfig, Scene};
-use dibl_ecs::schedule::System;
+use dibl_ecs::schedule::{params_line, System};
 use dibl_ecs::systems::activation::ActivateLights;
 use dibl_ecs::systems::clustering::kmeans::{
-    angle_term, cluster_samples, fingerprint, kmeans, points, CycleDetector, KMeansOptions, LuminanceNorm, StopReason,
+    angle_term, cluster_samples, fingerprint, kmeans, points, CycleDetector, LuminanceNorm, StopReason,
 };
-use dibl_ecs::systems::clustering::{self, Assignment, ClustererConfig, KMeansInit, KMeansParams, LuminanceScale, Metric, RadianceMode};
+use dibl_ecs::systems::clustering::{self, ClustererConfig, KMeans, KMeansInit, LuminanceScale, Metric, RadianceMode};
 use dibl_ecs::systems::environment::LoadEnvironment;
-use dibl_ecs::systems::sampling::{self, SamplerConfig, XiPattern};
+use dibl_ecs::systems::sampling::{Draw, SamplerConfig, XiPattern};
 use glam::{DVec3, Vec3};
 use hecs::World;
 use std::path::Path;
@@ -67,8 +67,22 @@ fn world_with(samples: &[Sample]) -> World {
     world
 }
 
-fn params(k: u32) -> KMeansParams {
-    KMeansParams::paper(k, 1)
+/// The paper's parameters with `k` clusters; the seed is [`SEED`] unless a test sets one.
+fn params(k: u32) -> KMeans {
+    KMeans::paper(k)
+}
+
+/// The schedule seed the tests run with (a `KMeans::seed` overrides it, as in `build`).
+const SEED: u64 = 1;
+
+/// The seed `cluster_kmeans` uses for `p`.
+fn seed_of(p: &KMeans) -> u64 {
+    p.seed.unwrap_or(SEED)
+}
+
+/// `p` with the metric weights α, β, γ.
+fn weighted(m: Metric, p: KMeans) -> KMeans {
+    KMeans { alpha: m.alpha as f32, beta: m.beta as f32, gamma: m.gamma as f32, ..p }
 }
 
 /// What `cluster_kmeans` left in the world, sorted by id.
@@ -92,13 +106,19 @@ fn collect(world: &World) -> Made {
 }
 
 /// Run `cluster_kmeans` with `p` on `samples` in a world whose VEM has `frames` frames.
-fn run(samples: &[Sample], frames: u32, p: KMeansParams) -> (Made, serde_json::Value) {
+fn run(samples: &[Sample], frames: u32, p: KMeans) -> (Made, serde_json::Value) {
     let mut world = world_with(samples);
     let mut res = resources(frames);
-    let mut sys = clustering::ClusterKMeans { params: p };
+    let mut sys = clustering::ClusterKMeans { params: p, seed: seed_of(&p) };
     sys.run(&mut world, &mut res).expect("cluster_kmeans runs");
     assert_eq!(res.stats.lights as usize, world.query::<&Light>().iter().count());
     (collect(&world), res.reports["cluster_kmeans"].clone())
+}
+
+/// Whether the report says the iteration converged: its assignment stopped changing, or
+/// there was nothing to iterate (`k ≥` samples).
+fn converged(report: &serde_json::Value) -> bool {
+    matches!(report["stop"].as_str(), Some("converged" | "trivial"))
 }
 
 fn rel_close(a: f64, b: f64, tol: f64) -> bool {
@@ -178,17 +198,20 @@ fn check_invariants(made: &Made, samples: &[Sample], mode: RadianceMode) {
 /// the same systems `play` runs.
 fn sun_sky_samples(frames: u32, n: u32) -> (Vec<Sample>, Resources, World) {
     let mut scene = Scene::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/sun-sky.ron"))).expect("sun-sky loads");
-    if let EnvironmentConfig::SunSky { frames: f, width, height, .. } = &mut scene.file.environment {
+    if let EnvironmentConfig::SunSky { frames: f, width, height, .. } = &mut scene.environment {
         *f = frames;
         // Half resolution keeps the test fast; the sun stays a few texels wide.
         (*width, *height) = (256, 128);
     }
-    scene.schedule.sampler = SamplerConfig::Importance { samples: n, xi: XiPattern::Independent, same_every_frame: false };
+    // The frame count is resolved from the environment at parse time: keep it in step.
+    scene.frame_count = scene.environment.frame_count();
+    scene.run.frames = 0..scene.frame_count;
+    scene.schedule.sampler = SamplerConfig::Importance(Draw { samples: n, xi: XiPattern::Independent, same_every_frame: false });
     let sampler = scene.schedule.sampler.clone();
     let mut res = Resources::new(Arc::new(scene), std::env::temp_dir());
     let mut world = World::new();
     LoadEnvironment { all_frames: true }.run(&mut world, &mut res).expect("environment");
-    sampling::build(&sampler, 1).run(&mut world, &mut res).expect("sampling");
+    sampler.build(SEED).run(&mut world, &mut res).expect("sampling");
     let samples: Vec<Sample> = world.query::<&Sample>().iter().copied().collect();
     (samples, res, world)
 }
@@ -201,16 +224,16 @@ fn one_ron_line_switches_to_kmeans_with_defaults() {
     let scene =
         Scene::parse(&scene_text(10, "KMeans(k: 512, alpha: 3.0, beta: 3.0, gamma: 1.0)"), Path::new("t.ron"), Assets::Dir(".".into()))
             .expect("parses");
-    let ClustererConfig::KMeans { k, alpha, beta, gamma, max_iterations, seed, init, luminance, radiance, accelerate } =
+    let ClustererConfig::KMeans(KMeans { k, alpha, beta, gamma, max_iterations, seed, init, luminance, radiance, accelerate }) =
         scene.schedule.clusterer.clone()
     else {
         panic!("not KMeans: {:?}", scene.schedule.clusterer)
     };
     assert_eq!((k, alpha, beta, gamma, max_iterations, seed), (512, 3.0, 3.0, 1.0, 300, None));
     assert_eq!((init, luminance, radiance, accelerate), (KMeansInit::Random, LuminanceScale::Linear, RadianceMode::SpanAverage, true));
-    let sys = clustering::build(&scene.schedule.clusterer, scene.schedule.seed);
+    let sys = scene.schedule.clusterer.build(scene.schedule.seed);
     assert_eq!(sys.name(), "cluster_kmeans");
-    let p = sys.params();
+    let p = params_line(&sys.params());
     for want in [
         "k=512",
         "alpha=3",
@@ -236,7 +259,7 @@ fn one_ron_line_switches_to_kmeans_with_defaults() {
         Assets::Dir(".".into()),
     )
     .expect("parses");
-    let p = clustering::build(&scene.schedule.clusterer, scene.schedule.seed).params();
+    let p = params_line(&scene.schedule.clusterer.build(scene.schedule.seed).params());
     for want in ["k=8", "max_iterations=7", "seed=9", "init=PlusPlus", "luminance=Log", "radiance=PerFrame", "accelerate=false"] {
         assert!(p.contains(want), "`{want}` missing from `{p}`");
     }
@@ -367,7 +390,7 @@ fn span_average_preserves_energy_and_lifetimes() {
 #[test]
 fn per_frame_radiance_matches_each_frames_members() {
     let samples = random_samples(3000, 10, 2);
-    let p = KMeansParams { radiance: RadianceMode::PerFrame, ..params(40) };
+    let p = KMeans { radiance: RadianceMode::PerFrame, ..params(40) };
     let (made, _) = run(&samples, 10, p);
     check_invariants(&made, &samples, RadianceMode::PerFrame);
     // Same clustering as SpanAverage: the mode only changes how radiance is spread.
@@ -380,7 +403,7 @@ fn per_frame_radiance_matches_each_frames_members() {
 fn frames_without_samples_get_zero_radiance_per_frame() {
     // Frames 3..=6 are black (no samples); lights that span them have zeros there.
     let samples: Vec<Sample> = random_samples(2000, 10, 7).into_iter().filter(|s| !(3..=6).contains(&s.frame)).collect();
-    let p = KMeansParams { radiance: RadianceMode::PerFrame, metric: Metric { alpha: 3.0, beta: 0.0, gamma: 0.2 }, ..params(6) };
+    let p = KMeans { radiance: RadianceMode::PerFrame, alpha: 3.0, beta: 0.0, gamma: 0.2, ..params(6) };
     let (made, _) = run(&samples, 10, p);
     check_invariants(&made, &samples, RadianceMode::PerFrame);
     let spanning = made.lights.iter().filter(|l| l.1.start < 3 && l.1.end > 6).count();
@@ -402,14 +425,14 @@ fn hamerly_equals_brute_force_on_random_samples() {
     let samples = random_samples(6000, 20, 11);
     let configs = [
         params(50),
-        KMeansParams { init: KMeansInit::PlusPlus, luminance: LuminanceScale::Log, ..params(50) },
-        KMeansParams { metric: Metric { alpha: 0.0, beta: 1.0, gamma: 1.0 }, ..params(30) },
-        KMeansParams { metric: Metric { alpha: 1.0, beta: 0.0, gamma: 0.0 }, ..params(30) },
-        KMeansParams { metric: Metric { alpha: 1.0, beta: 0.5, gamma: 0.0 }, init: KMeansInit::PlusPlus, ..params(200) },
+        KMeans { init: KMeansInit::PlusPlus, luminance: LuminanceScale::Log, ..params(50) },
+        KMeans { alpha: 0.0, beta: 1.0, gamma: 1.0, ..params(30) },
+        KMeans { alpha: 1.0, beta: 0.0, gamma: 0.0, ..params(30) },
+        KMeans { alpha: 1.0, beta: 0.5, gamma: 0.0, init: KMeansInit::PlusPlus, ..params(200) },
     ];
     for p in configs {
-        let fast = cluster_samples(&samples, 20, &p).expect("hamerly");
-        let slow = cluster_samples(&samples, 20, &KMeansParams { assignment: Assignment::BruteForce, ..p }).expect("brute");
+        let fast = cluster_samples(&samples, 20, &p, SEED).expect("hamerly");
+        let slow = cluster_samples(&samples, 20, &KMeans { accelerate: false, ..p }, SEED).expect("brute");
         assert_eq!(fast.result.assignment, slow.result.assignment, "{p:?}");
         assert_eq!(fast.result.iterations, slow.result.iterations, "{p:?}");
         assert_eq!(fast.result.changes, slow.result.changes, "{p:?}");
@@ -430,9 +453,9 @@ fn hamerly_equals_brute_force_on_random_samples() {
 fn hamerly_equals_brute_force_on_sun_sky_samples() {
     let (samples, res, _) = sun_sky_samples(12, 256);
     assert!(samples.len() > 3000);
-    for p in [params(64), KMeansParams { luminance: LuminanceScale::Log, init: KMeansInit::PlusPlus, ..params(64) }] {
-        let fast = cluster_samples(&samples, res.frame_count, &p).expect("hamerly");
-        let slow = cluster_samples(&samples, res.frame_count, &KMeansParams { assignment: Assignment::BruteForce, ..p }).expect("brute");
+    for p in [params(64), KMeans { luminance: LuminanceScale::Log, init: KMeansInit::PlusPlus, ..params(64) }] {
+        let fast = cluster_samples(&samples, res.frame_count, &p, SEED).expect("hamerly");
+        let slow = cluster_samples(&samples, res.frame_count, &KMeans { accelerate: false, ..p }, SEED).expect("brute");
         assert_eq!(fast.result.assignment, slow.result.assignment);
         assert_eq!(fast.result.iterations, slow.result.iterations);
         assert_eq!(fast.lights, slow.lights);
@@ -449,7 +472,7 @@ fn hamerly_equals_brute_force_on_sun_sky_samples() {
 fn lights_do_not_depend_on_thread_count() {
     // More samples than one chunk (4096), so the work really is split.
     let samples = random_samples(12_000, 30, 13);
-    let configs = [params(64), KMeansParams { init: KMeansInit::PlusPlus, radiance: RadianceMode::PerFrame, ..params(64) }];
+    let configs = [params(64), KMeans { init: KMeansInit::PlusPlus, radiance: RadianceMode::PerFrame, ..params(64) }];
     for p in configs {
         let go = |threads| rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool").install(|| run(&samples, 30, p));
         let (one, r1) = go(1);
@@ -460,7 +483,7 @@ fn lights_do_not_depend_on_thread_count() {
     }
     // And the seed matters: another seed, another clustering.
     let (a, _) = run(&samples, 30, params(64));
-    let (b, _) = run(&samples, 30, KMeansParams { seed: 2, ..params(64) });
+    let (b, _) = run(&samples, 30, KMeans { seed: Some(2), ..params(64) });
     assert_ne!(a.members, b.members);
 }
 
@@ -493,9 +516,9 @@ fn k_at_least_samples_makes_each_sample_its_own_light() {
 fn identical_samples_reseed_empty_clusters_without_nan() {
     let s = Sample { id: 0, frame: 2, dir: Vec3::new(0.0, 0.6, 0.8), weight: Vec3::new(0.1, 0.2, 0.3), env_luminance: 4.0 };
     let samples: Vec<Sample> = (0..50).map(|i| Sample { id: i, ..s }).collect();
-    for accelerate in [Assignment::Hamerly, Assignment::BruteForce] {
+    for accelerate in [true, false] {
         for init in [KMeansInit::Random, KMeansInit::PlusPlus] {
-            let (made, report) = run(&samples, 5, KMeansParams { assignment: accelerate, init, ..params(5) });
+            let (made, report) = run(&samples, 5, KMeans { accelerate, init, ..params(5) });
             check_invariants(&made, &samples, RadianceMode::SpanAverage);
             // All centroids coincide, so all samples tie to cluster 0 and the 4 others are
             // re-seeded.
@@ -542,7 +565,7 @@ fn one_frame_ignores_the_time_weight() {
     let samples = random_samples(2000, 1, 19);
     assert!(samples.iter().all(|s| s.frame == 0));
     let (a, _) = run(&samples, 1, params(20));
-    let (b, _) = run(&samples, 1, KMeansParams { metric: Metric { gamma: 50.0, ..Metric::PAPER }, ..params(20) });
+    let (b, _) = run(&samples, 1, KMeans { gamma: 50.0, ..params(20) });
     check_invariants(&a, &samples, RadianceMode::SpanAverage);
     assert_eq!(a.members, b.members);
     assert!(a.lights.iter().all(|l| (l.1.start, l.1.end) == (0, 0)));
@@ -553,8 +576,8 @@ fn zero_luminance_ignores_the_luminance_weight() {
     let mut samples = random_samples(2000, 4, 23);
     samples.iter_mut().for_each(|s| s.env_luminance = 0.0);
     for scale in [LuminanceScale::Linear, LuminanceScale::Log] {
-        let (a, ra) = run(&samples, 4, KMeansParams { luminance: scale, ..params(20) });
-        let (b, _) = run(&samples, 4, KMeansParams { luminance: scale, metric: Metric { beta: 0.0, ..Metric::PAPER }, ..params(20) });
+        let (a, ra) = run(&samples, 4, KMeans { luminance: scale, ..params(20) });
+        let (b, _) = run(&samples, 4, KMeans { luminance: scale, beta: 0.0, ..params(20) });
         check_invariants(&a, &samples, RadianceMode::SpanAverage);
         assert_eq!(a.members, b.members);
         assert!(ra["distance_sum"].as_f64().expect("sum").is_finite());
@@ -572,16 +595,16 @@ fn any_single_weight_may_be_zero() {
         Metric { alpha: 0.0, beta: 0.0, gamma: 1.0 },
     ] {
         for mode in [RadianceMode::SpanAverage, RadianceMode::PerFrame] {
-            let (made, _) = run(&samples, 10, KMeansParams { metric, radiance: mode, ..params(25) });
+            let (made, _) = run(&samples, 10, KMeans { radiance: mode, ..weighted(metric, params(25)) });
             check_invariants(&made, &samples, mode);
             assert_eq!(made.lights.len(), 25);
         }
     }
     // γ = 0: nothing ties a light to its frames, so some light spans (nearly) everything.
-    let (made, _) = run(&samples, 10, KMeansParams { metric: Metric { gamma: 0.0, ..Metric::PAPER }, ..params(25) });
+    let (made, _) = run(&samples, 10, KMeans { gamma: 0.0, ..params(25) });
     assert!(made.lights.iter().any(|l| l.1.frames() >= 9));
     // Only time: lights are runs of consecutive frames that do not overlap much.
-    let (made, _) = run(&samples, 10, KMeansParams { metric: Metric { alpha: 0.0, beta: 0.0, gamma: 1.0 }, ..params(5) });
+    let (made, _) = run(&samples, 10, KMeans { alpha: 0.0, beta: 0.0, gamma: 1.0, ..params(5) });
     assert!(made.lights.iter().all(|l| l.1.frames() <= 4), "{:?}", made.lights.iter().map(|l| l.1).collect::<Vec<_>>());
 }
 
@@ -592,7 +615,7 @@ fn initialisation_picks_distinct_samples() {
     let samples = random_samples(400, 4, 31);
     for init in [KMeansInit::Random, KMeansInit::PlusPlus] {
         for seed in 0..5 {
-            let (_, report) = run(&samples, 4, KMeansParams { init, seed, max_iterations: 1, ..params(399) });
+            let (_, report) = run(&samples, 4, KMeans { init, seed: Some(seed), max_iterations: 1, ..params(399) });
             assert_eq!(report["empty_reseeds"], 0, "{init:?} seed {seed}");
             assert_eq!(report["stop"], "max_iterations");
             assert_eq!(report["iterations"], 1);
@@ -603,14 +626,14 @@ fn initialisation_picks_distinct_samples() {
 #[test]
 fn max_iterations_stops_with_valid_lights() {
     let samples = random_samples(3000, 10, 37);
-    let (made, report) = run(&samples, 10, KMeansParams { max_iterations: 2, ..params(40) });
+    let (made, report) = run(&samples, 10, KMeans { max_iterations: 2, ..params(40) });
     check_invariants(&made, &samples, RadianceMode::SpanAverage);
     assert_eq!(report["stop"], "max_iterations");
-    assert_eq!(report["converged"], false);
+    assert!(!converged(&report));
     assert_eq!(report["iterations"], 2);
-    let (_, report) = run(&samples, 10, KMeansParams { max_iterations: 1000, ..params(40) });
+    let (_, report) = run(&samples, 10, KMeans { max_iterations: 1000, ..params(40) });
     assert_eq!(report["stop"], "converged");
-    assert_eq!(report["converged"], true);
+    assert!(converged(&report));
     let changes = report["changes"].as_array().expect("changes");
     assert_eq!(changes.last().and_then(|c| c.as_u64()), Some(0));
     assert_eq!(changes[0], 3000, "the first assignment counts every sample");
@@ -646,15 +669,9 @@ fn cycles_stop_the_iteration() {
         let samples = random_samples(24, 3, 1000 + seed);
         let norm = LuminanceNorm::new(&samples, LuminanceScale::Linear);
         let pts = points(&samples, 3, &norm).expect("finite");
-        let opts = KMeansOptions {
-            k: 5,
-            metric: Metric { alpha: 3.0, beta: 0.3, gamma: 1.0 },
-            max_iterations: 200,
-            init: KMeansInit::Random,
-            assignment: Assignment::Hamerly,
-            seed,
-        };
-        let r = kmeans(&pts, &opts);
+        let opts =
+            KMeans { alpha: 3.0, beta: 0.3, gamma: 1.0, max_iterations: 200, init: KMeansInit::Random, accelerate: true, ..params(5) };
+        let r = kmeans(&pts, &opts, seed);
         assert_eq!(r.changes.len() as u32, r.iterations);
         match r.stop {
             StopReason::Cycle { first, period } => {
@@ -675,7 +692,7 @@ fn cycles_stop_the_iteration() {
 fn sun_sky_per_frame_mode_is_unbiased_in_every_frame() {
     let (samples, mut res, mut world) = sun_sky_samples(12, 256);
     let frames = res.frame_count;
-    let mut sys = clustering::ClusterKMeans { params: KMeansParams { radiance: RadianceMode::PerFrame, ..params(64) } };
+    let mut sys = clustering::ClusterKMeans { params: KMeans { radiance: RadianceMode::PerFrame, ..params(64) }, seed: SEED };
     sys.run(&mut world, &mut res).expect("cluster");
     let made = collect(&world);
     check_invariants(&made, &samples, RadianceMode::PerFrame);

@@ -4,6 +4,7 @@
 
 use crate::common::{scene_in, temp_dir};
 use dibl_ecs::compare::{compare, CompareOptions};
+use dibl_ecs::scene::{Assets, Overrides, Scene};
 
 const TINY: &str = r#"Scene(
     name: "tiny-compare",
@@ -34,7 +35,7 @@ fn compare_writes_every_file_with_finite_numbers_and_caches_the_reference() {
     let report = compare(&scene, &opts).unwrap_or_else(|e| panic!("{e}"));
     let names: Vec<&str> = report.variants.iter().map(|v| v.name.as_str()).collect();
     assert_eq!(names, ["default", "is@16", "crn@8", "kmeans", "pixel@4", "copy"], "`reference` is ground truth, not a method");
-    assert_eq!(report.reference.params.spp, 64);
+    assert_eq!(report.reference.params.config.spp, 64);
     assert_eq!(report.reference.frames_rendered, 4);
     for v in &report.variants {
         let nums = [v.rmse, v.rel_mse, v.e].concat();
@@ -91,8 +92,9 @@ fn a_reference_variant_must_use_reference_shading() {
         r#"(name: "reference", schedule: (seed: 9, sampler: Importance(samples: 1), clusterer: PerFrame, shading: Reference(spp: 64))),"#,
         r#"(name: "reference", schedule: (seed: 9, sampler: Importance(samples: 1), clusterer: PerFrame)),"#,
     );
-    let err = compare(&scene_in(&bad, &dir), &CompareOptions { out: Some(dir.join("out")), ..Default::default() }).unwrap_err().to_string();
-    assert!(err.contains("Reference"), "{err}");
+    // Refused when the scene is parsed, before anything is rendered, naming the field.
+    let err = Scene::parse(&bad, &dir.join("test.ron"), Assets::Dir(dir.clone())).expect_err("must not parse").to_string();
+    assert!(err.contains("variants[5].schedule.shading") && err.contains("Reference"), "{err}");
 }
 
 /// The bundled quick comparison (about 2 minutes, so not run by default):
@@ -105,11 +107,13 @@ fn a_reference_variant_must_use_reference_shading() {
 fn bundled_scene_compares() {
     let path =
         std::env::var("DIBL_COMPARE_SCENE").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/compare-quick.ron").into());
-    let scene = dibl_ecs::scene::Scene::load(std::path::Path::new(&path)).unwrap_or_else(|e| panic!("{e}"));
     let t0 = std::time::Instant::now();
     let variants = std::env::var("DIBL_COMPARE_VARIANTS").ok().map(|v| v.split(',').map(str::to_string).collect());
     let reference_spp = std::env::var("DIBL_COMPARE_SPP").ok().map(|s| s.parse().expect("DIBL_COMPARE_SPP is a number"));
-    let opts = CompareOptions { progress: true, variants, reference_spp, ..Default::default() };
+    let scene = Scene::load(std::path::Path::new(&path))
+        .and_then(|s| s.resolve(&Overrides { reference_spp, ..Default::default() }))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let opts = CompareOptions { progress: true, variants, ..Default::default() };
     let report = compare(&scene, &opts).unwrap_or_else(|e| panic!("{e}"));
     println!("{}", dibl_ecs::compare::summary(&report));
     println!("wall time {:.1} s", t0.elapsed().as_secs_f64());

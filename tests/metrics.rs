@@ -9,8 +9,8 @@ use dibl_ecs::envmap::{Distribution2D, EnvMap};
 use dibl_ecs::resources::{ActiveLights, PrimaryHit, Resources};
 use dibl_ecs::systems::geometry::LoadGeometry;
 use dibl_ecs::systems::metrics::{brightness, inconsistency, inconsistency_series, intensity, rel_mse, rmse, Intensity, REL_MSE_EPSILON};
-use dibl_ecs::systems::sampling::{draw_frame, XiPattern};
-use dibl_ecs::systems::shading::{self, render_reference, ReferenceImage, ReferenceParams};
+use dibl_ecs::systems::sampling::{draw_frame, Draw, XiPattern};
+use dibl_ecs::systems::shading::{self, render_reference, Reference, ReferenceImage, ReferenceParams};
 use glam::Vec3;
 
 #[test]
@@ -68,7 +68,7 @@ fn setup(width: u32, name: &str) -> (Resources, EnvMap, Distribution2D) {
     );
     let dir = temp_dir(&format!("metrics-{name}"));
     let scene = scene_in(&text, &dir);
-    let env = load_frame(&scene.file.environment, &scene.file.input, &scene.assets, 0).unwrap().0;
+    let env = load_frame(&scene.environment, &scene.input, &scene.assets, 0).unwrap().0;
     let (mut world, mut res) = world_for(scene, &dir.join("out"));
     run(&mut world, &mut res, &mut [&mut LoadGeometry, &mut shading::BuildBvh, &mut shading::TracePrimary]);
     let dist = Distribution2D::new(&env);
@@ -76,7 +76,7 @@ fn setup(width: u32, name: &str) -> (Resources, EnvMap, Distribution2D) {
 }
 
 fn reference(res: &Resources, env: &EnvMap, dist: &Distribution2D, spp: u32, mis: bool, seed: u64) -> ReferenceImage {
-    let p = ReferenceParams { spp, mis, same_every_frame: true, shadows: true, seed };
+    let p = ReferenceParams { config: Reference { spp, mis, same_every_frame: true, shadows: true }, seed };
     render_reference(res.gbuffer.as_ref().unwrap(), env, dist, res.accel.as_ref(), res.camera.width as usize, &p, 0)
 }
 
@@ -149,7 +149,7 @@ fn per_frame_importance_sampling_is_unbiased() {
     let mut img_means = Vec::new();
     let mut out = vec![Vec3::ZERO; ref_lum.len()];
     for seed in 0..seeds {
-        let samples = draw_frame(&env, &dist, 0, n, XiPattern::Independent, seed, false);
+        let samples = draw_frame(&env, &dist, 0, &Draw { samples: n, xi: XiPattern::Independent, same_every_frame: false }, seed);
         let lights = ActiveLights {
             ids: samples.iter().map(|s| s.id).collect(),
             dirs: samples.iter().map(|s| s.dir.into()).collect(),
@@ -190,7 +190,7 @@ fn common_random_numbers_repeat_the_noise_and_fresh_ones_do_not() {
     let (res, env, dist) = setup(8, "crn");
     let gb = res.gbuffer.as_ref().unwrap();
     let render = |same: bool, t: u32| {
-        let p = ReferenceParams { spp: 16, mis: false, same_every_frame: same, shadows: true, seed: 1 };
+        let p = ReferenceParams { config: Reference { spp: 16, mis: false, same_every_frame: same, shadows: true }, seed: 1 };
         render_reference(gb, &env, &dist, res.accel.as_ref(), 8, &p, t).mean
     };
     assert_eq!(render(true, 0), render(true, 5), "same_every_frame: the same map gives the same image in any frame");

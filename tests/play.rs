@@ -63,7 +63,7 @@ fn play_writes_valid_outputs_identically_for_1_and_2_threads() {
     assert_eq!(run["stats"]["lights_active"].as_array().unwrap().len(), 4);
     assert!(run["shadow_rays_total"].as_u64().unwrap() > 0);
     assert!(run["timings"]["per_frame"]["shade_tiles"].as_array().unwrap().len() == 4);
-    assert!(run["plan"].as_array().unwrap().iter().any(|p| p[1] == "sample_importance"));
+    assert!(run["plan"].as_array().unwrap().iter().any(|p| p["system"] == "sample_importance"));
     // No temporary files are left behind.
     assert!(std::fs::read_dir(o1.join("frames")).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().ends_with(".tmp")));
 }
@@ -160,7 +160,7 @@ fn saved_lights_rerender_the_same_bytes_and_shards_concatenate() {
     assert!(shards.join("run-0000-0003.json").exists() && shards.join("preview-0000-0003.gif").exists());
     assert!(!shards.join("run.json").exists());
     let run: serde_json::Value = serde_json::from_slice(&std::fs::read(shards.join("run-0003-0004.json")).unwrap()).unwrap();
-    let plan: Vec<String> = run["plan"].as_array().unwrap().iter().map(|p| p[1].as_str().unwrap().to_string()).collect();
+    let plan: Vec<String> = run["plan"].as_array().unwrap().iter().map(|p| p["system"].as_str().unwrap().to_string()).collect();
     assert!(plan.contains(&"load_lights".to_string()) && !plan.contains(&"sample_importance".to_string()), "{plan:?}");
     // A light file for another VEM length is refused with its field named.
     let bad = dir.join("bad.ron");
@@ -181,7 +181,7 @@ fn every_bundled_scene_renders_identical_bytes_for_1_and_2_threads_and_on_rerun(
             continue;
         }
         let name = scene.file_stem().unwrap().to_string_lossy().into_owned();
-        let frames = dibl_ecs::scene::Scene::load(&scene).unwrap().file.environment.frame_count().min(2);
+        let frames = dibl_ecs::scene::Scene::load(&scene).unwrap().frame_count.min(2);
         let mut outputs = Vec::new();
         for (k, threads) in ["1", "2", "2"].iter().enumerate() {
             let out = dir.join(format!("{name}-{k}"));
@@ -227,7 +227,7 @@ fn reused_visibility_gives_the_same_bytes_with_fewer_rays() {
         let r = dibl(&args, "2");
         assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
         let run: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
-        let planned = run["plan"].as_array().unwrap().iter().any(|p| p[1] == "cache_visibility");
+        let planned = run["plan"].as_array().unwrap().iter().any(|p| p["system"] == "cache_visibility");
         assert_eq!(planned, extra.is_none(), "{name}");
         rays.push(run["shadow_rays_total"].as_u64().unwrap());
     }
@@ -250,7 +250,7 @@ fn vem_writes_every_frame_as_the_environment_loads_it() {
     for t in 0..4 {
         let p = out.join(format!("{t:04}.exr"));
         let written = dibl_ecs::envmap::io::decode_env(&p, &std::fs::read(&p).unwrap(), 1 << 20).unwrap();
-        let (loaded, _) = dibl_ecs::envmap::source::load_frame(&s.file.environment, &s.file.input, &s.assets, t).unwrap();
+        let (loaded, _) = dibl_ecs::envmap::source::load_frame(&s.environment, &s.input, &s.assets, t).unwrap();
         assert!(written == loaded, "frame {t} differs from the VEM as loaded");
     }
     assert!(!out.join("0004.exr").exists());

@@ -3,7 +3,7 @@
 
 use crate::common::{chi2, chi2_p_value};
 use dibl_ecs::envmap::{texel_solid_angle, uv_to_dir, Distribution2D, EnvMap};
-use dibl_ecs::systems::sampling::{draw_frame, xi_points, XiPattern};
+use dibl_ecs::systems::sampling::{draw_frame, xi_points, Draw, XiPattern};
 use glam::Vec3;
 use std::f64::consts::PI;
 
@@ -76,7 +76,7 @@ fn chi_square_rejects_a_wrong_pdf() {
     let dist_other = Distribution2D::new(&other);
     let n = 200_000;
     let mut observed = vec![0.0; map.width * map.height];
-    for s in draw_frame(&map, &dist, 0, n, XiPattern::Independent, 1, false) {
+    for s in draw_frame(&map, &dist, 0, &Draw { samples: n, xi: XiPattern::Independent, same_every_frame: false }, 1) {
         observed[s.texel_index(&map)] += 1.0;
     }
     let total: f64 = dist_other.rows.iter().map(|r| r.func.iter().sum::<f64>()).sum();
@@ -165,7 +165,7 @@ fn dim_texels_keep_their_rate_beside_a_1e9_texel() {
 fn black_frame_gives_no_samples_and_no_nan() {
     let map = EnvMap::constant(16, 8, Vec3::ZERO);
     let dist = Distribution2D::new(&map);
-    assert!(draw_frame(&map, &dist, 0, 64, XiPattern::Independent, 1, false).is_empty());
+    assert!(draw_frame(&map, &dist, 0, &Draw { samples: 64, xi: XiPattern::Independent, same_every_frame: false }, 1).is_empty());
     assert_eq!(dist.pdf(Vec3::X), 0.0);
 }
 
@@ -175,7 +175,7 @@ fn weights_estimate_the_environment_integral() {
     // pdf is proportional to L up to the sinθ-within-texel factor).
     let map = EnvMap::constant(32, 16, Vec3::ONE);
     let dist = Distribution2D::new(&map);
-    let samples = draw_frame(&map, &dist, 0, 100_000, XiPattern::Stratified, 5, false);
+    let samples = draw_frame(&map, &dist, 0, &Draw { samples: 100_000, xi: XiPattern::Stratified, same_every_frame: false }, 5);
     let sum: f64 = samples.iter().map(|s| s.weight.x as f64).sum();
     assert!((sum - 4.0 * PI).abs() / (4.0 * PI) < 2e-3, "Σc = {sum}");
 }
@@ -184,9 +184,9 @@ fn weights_estimate_the_environment_integral() {
 fn common_random_numbers_repeat_xi_across_frames() {
     let map = test_map();
     let dist = Distribution2D::new(&map);
-    let a = draw_frame(&map, &dist, 0, 32, XiPattern::Independent, 9, true);
-    let b = draw_frame(&map, &dist, 5, 32, XiPattern::Independent, 9, true);
+    let a = draw_frame(&map, &dist, 0, &Draw { samples: 32, xi: XiPattern::Independent, same_every_frame: true }, 9);
+    let b = draw_frame(&map, &dist, 5, &Draw { samples: 32, xi: XiPattern::Independent, same_every_frame: true }, 9);
     assert!(a.iter().zip(&b).all(|(x, y)| x.dir == y.dir), "same map, same ξ → same directions");
-    let c = draw_frame(&map, &dist, 5, 32, XiPattern::Independent, 9, false);
+    let c = draw_frame(&map, &dist, 5, &Draw { samples: 32, xi: XiPattern::Independent, same_every_frame: false }, 9);
     assert!(a.iter().zip(&c).any(|(x, y)| x.dir != y.dir));
 }

@@ -24,9 +24,13 @@ fn every_bundled_scene_loads_and_plans() {
         let p = entry.unwrap().path();
         if p.extension().is_some_and(|e| e == "ron") {
             let s = Scene::load(&p).unwrap_or_else(|e| panic!("{e}"));
-            for v in std::iter::once("default".to_string()).chain(s.file.variants.iter().map(|v| v.name.clone())) {
+            // `schedules` holds `default` and every variant but `reference`, which is always
+            // selectable (the file's `reference` variant or the built-in ground truth).
+            let names: Vec<String> = s.schedules.iter().map(|(n, _)| n.clone()).chain(["reference".to_string()]).collect();
+            assert_eq!(names[0], "default");
+            for v in names {
                 let sv = s.clone().with_variant(&v).unwrap();
-                assert!(dibl_ecs::app::plan(&sv, &Default::default()).contains("shade_"), "{}: {v}", p.display());
+                assert!(dibl_ecs::app::plan(&sv).contains("shade_"), "{}: {v}", p.display());
             }
             n += 1;
         }

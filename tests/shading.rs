@@ -5,7 +5,7 @@ use crate::common::{run, scene_in, temp_dir, world_for};
 use dibl_ecs::envmap::io::write_exr;
 use dibl_ecs::envmap::{texel_center_dir, EnvMap};
 use dibl_ecs::resources::{PrimaryHit, Resources};
-use dibl_ecs::systems::{activation::ActivateLights, clustering, environment::LoadEnvironment, geometry::LoadGeometry, sampling, shading};
+use dibl_ecs::systems::{activation::ActivateLights, environment::LoadEnvironment, geometry::LoadGeometry, shading};
 use glam::{Vec3, Vec3A};
 use hecs::World;
 
@@ -22,7 +22,7 @@ fn prepare(text: &str, name: &str) -> (World, Resources) {
 }
 
 fn shade(world: &mut World, res: &mut Resources, shadows: bool) {
-    let mut s = shading::build(&shading::ShadingConfig::Tiles { tile_size: 8, shadows });
+    let mut s = shading::ShadingConfig::Tiles(shading::Tiles { tile_size: 8, shadows }).build(0);
     s.run(world, res).unwrap();
 }
 
@@ -36,8 +36,8 @@ fn white_furnace_sphere_reflects_its_albedo() {
         schedule: (seed: 4, sampler: Importance(samples: 16384, xi: Stratified), clusterer: PerFrame))"#;
     let (mut world, mut res) = prepare(text, "furnace");
     let sched = res.scene.schedule.clone();
-    let mut sampler = sampling::build(&sched.sampler, sched.seed);
-    let mut clusterer = clustering::build(&sched.clusterer, sched.seed);
+    let mut sampler = sched.sampler.build(sched.seed);
+    let mut clusterer = sched.clusterer.build(sched.seed);
     run(&mut world, &mut res, &mut [sampler.as_mut(), clusterer.as_mut(), &mut ActivateLights]);
     shade(&mut world, &mut res, true);
     let gb = res.gbuffer.as_ref().unwrap();
@@ -186,14 +186,17 @@ fn beam_culling_of_shadow_bundles_changes_no_pixel() {
     // with culling disabled (one unbounded mesh box): identical pixels, fewer rays traced.
     use dibl_ecs::scene::{EnvironmentConfig, Scene};
     let mut scene = Scene::load(std::path::Path::new("scenes/sun-sky.ron")).unwrap().with_variant("per-frame").unwrap();
-    if let EnvironmentConfig::SunSky { frames, .. } = &mut scene.file.environment {
+    if let EnvironmentConfig::SunSky { frames, .. } = &mut scene.environment {
         *frames = 2;
     }
+    // The frame count is resolved from the environment at parse time: keep it in step.
+    scene.frame_count = scene.environment.frame_count();
+    scene.run.frames = 0..scene.frame_count;
     let dir = temp_dir("beam");
     let (mut world, mut res) = world_for(scene, &dir);
     let sched = res.scene.schedule.clone();
-    let mut sampler = sampling::build(&sched.sampler, sched.seed);
-    let mut clusterer = clustering::build(&sched.clusterer, sched.seed);
+    let mut sampler = sched.sampler.build(sched.seed);
+    let mut clusterer = sched.clusterer.build(sched.seed);
     run(
         &mut world,
         &mut res,

@@ -6,7 +6,7 @@ use dibl_ecs::app::{play, PlayOptions};
 use dibl_ecs::envmap::io::{decode_env, write_exr};
 use dibl_ecs::envmap::sky::{render_sky, SkyParams};
 use dibl_ecs::envmap::{texel_solid_angle, Distribution2D, EnvMap};
-use dibl_ecs::systems::sampling::{draw_frame, XiPattern};
+use dibl_ecs::systems::sampling::{draw_frame, Draw, XiPattern};
 use glam::{Vec3, Vec3A};
 use std::path::Path;
 
@@ -24,7 +24,7 @@ fn integral(map: &EnvMap) -> f64 {
 /// that Σ c estimates ∫ L dω within `tol`.
 fn check_sampling(map: &EnvMap, n: u32, tol: f64) {
     let dist = Distribution2D::new(map);
-    let samples = draw_frame(map, &dist, 0, n, XiPattern::Stratified, 17, false);
+    let samples = draw_frame(map, &dist, 0, &Draw { samples: n, xi: XiPattern::Stratified, same_every_frame: false }, 17);
     assert!(!samples.is_empty());
     let mut sum = 0.0;
     for s in &samples {
@@ -64,7 +64,7 @@ fn a_single_nonzero_texel_and_energy_at_the_poles() {
         let mut map = EnvMap::constant(w, h, Vec3::ZERO);
         map.texels[k] = Vec3::splat(3.0);
         let dist = Distribution2D::new(&map);
-        for s in draw_frame(&map, &dist, 0, 2000, XiPattern::Independent, 1, false) {
+        for s in draw_frame(&map, &dist, 0, &Draw { samples: 2000, xi: XiPattern::Independent, same_every_frame: false }, 1) {
             let (i, j) = dibl_ecs::envmap::texel_of(dibl_ecs::envmap::dir_to_uv(s.dir), w, h);
             assert!((j * w + i).abs_diff(k) <= 1, "sample left texel {k}");
         }
@@ -76,7 +76,7 @@ fn a_single_nonzero_texel_and_energy_at_the_poles() {
         cap.texels[i] = Vec3::splat(1.0 + i as f32);
     }
     let dist = Distribution2D::new(&cap);
-    for s in draw_frame(&cap, &dist, 0, 5000, XiPattern::Halton, 2, false) {
+    for s in draw_frame(&cap, &dist, 0, &Draw { samples: 5000, xi: XiPattern::Halton, same_every_frame: false }, 2) {
         assert!(s.dir.y >= (std::f32::consts::PI / h as f32).cos() - 1e-6);
     }
     check_sampling(&cap, 20_000, 0.01);
@@ -222,7 +222,7 @@ fn grazing_light_gives_finite_small_values() {
         res.active.ids.push(0);
         res.active.dirs.push(Vec3A::new((1.0 - cos * cos).sqrt(), cos, 0.0));
         res.active.radiance.push(Vec3::ONE);
-        shading::build(&shading::ShadingConfig::default()).run(&mut world, &mut res).unwrap();
+        shading::ShadingConfig::default().build(0).run(&mut world, &mut res).unwrap();
         assert!(res.framebuffer.iter().all(|c| c.is_finite() && c.x >= 0.0 && c.x < 1.0));
         if !lit {
             // The ground never sees a light from below its horizon; only the box's side does.
@@ -307,9 +307,10 @@ fn synthetic_samples(frames: u32, per_frame: u32) -> Vec<dibl_ecs::components::S
 
 #[test]
 fn clustering_ten_thousand_frames_and_extreme_weights() {
-    use dibl_ecs::systems::clustering::kmeans::{cluster_samples, KMeansParams, Metric};
-    let check = |samples: &[dibl_ecs::components::Sample], frames: u32, params: &KMeansParams| {
-        let out = cluster_samples(samples, frames, params).unwrap();
+    use dibl_ecs::systems::clustering::kmeans::cluster_samples;
+    use dibl_ecs::systems::clustering::KMeans;
+    let check = |samples: &[dibl_ecs::components::Sample], frames: u32, params: &KMeans, seed: u64| {
+        let out = cluster_samples(samples, frames, params, seed).unwrap();
         let total: f64 = samples.iter().map(|s| s.weight.x as f64).sum();
         let energy: f64 = out.lights.iter().map(|l| l.light.radiance.x as f64 * l.lifetime.frames() as f64).sum();
         assert!(((energy - total) / total).abs() < 1e-5, "energy {energy} vs {total}");
@@ -322,16 +323,16 @@ fn clustering_ten_thousand_frames_and_extreme_weights() {
     };
     // 10 000 frames × 2 samples: the time term's 1/F is 1e-4 per frame.
     let long = synthetic_samples(10_000, 2);
-    let out = check(&long, 10_000, &KMeansParams { max_iterations: 50, ..KMeansParams::paper(64, 3) });
+    let out = check(&long, 10_000, &KMeans { max_iterations: 50, ..KMeans::paper(64) }, 3);
     assert_eq!(out.lights.len(), 64);
     // Weights of 0 and 10⁶ in every position.
     let short = synthetic_samples(20, 64);
     for (alpha, beta, gamma) in [(1e6, 0.0, 0.0), (0.0, 1e6, 0.0), (0.0, 0.0, 1e6), (1e6, 1e6, 1e6), (1e6, 1.0, 1e-6)] {
-        let params = KMeansParams { metric: Metric { alpha, beta, gamma }, max_iterations: 100, ..KMeansParams::paper(32, 1) };
-        check(&short, 20, &params);
+        let params = KMeans { alpha, beta, gamma, max_iterations: 100, ..KMeans::paper(32) };
+        check(&short, 20, &params, 1);
     }
     // k = 1: one light over the whole sequence carrying all the energy.
-    let out = check(&short, 20, &KMeansParams::paper(1, 1));
+    let out = check(&short, 20, &KMeans::paper(1), 1);
     assert_eq!((out.lights.len(), out.lights[0].lifetime.start, out.lights[0].lifetime.end), (1, 0, 19));
 }
 
@@ -341,11 +342,12 @@ fn cycle_detection_triggers_on_identical_samples() {
     // with one sample each, whose centroid then equals the others' to rounding, and the
     // assignment alternates between two states. The detector must stop it as a 2-cycle
     // (not run to max_iterations), with finite lights carrying all the energy.
-    use dibl_ecs::systems::clustering::kmeans::{cluster_samples, KMeansParams, StopReason};
+    use dibl_ecs::systems::clustering::kmeans::{cluster_samples, StopReason};
+    use dibl_ecs::systems::clustering::KMeans;
     let s = dibl_ecs::components::Sample { id: 0, frame: 2, dir: Vec3::new(0.0, 0.6, 0.8), weight: Vec3::splat(0.5), env_luminance: 4.0 };
     let samples: Vec<_> = (0..50).map(|id| dibl_ecs::components::Sample { id, ..s }).collect();
     for k in [2, 5] {
-        let out = cluster_samples(&samples, 10, &KMeansParams::paper(k, 1)).unwrap();
+        let out = cluster_samples(&samples, 10, &KMeans::paper(k), 1).unwrap();
         assert!(matches!(out.result.stop, StopReason::Cycle { period: 2, .. }), "{:?}", out.result.stop);
         assert!(out.result.iterations < 10);
         let energy: f32 = out.lights.iter().map(|l| l.light.radiance.x * l.lifetime.frames() as f32).sum();

@@ -425,6 +425,7 @@ mod tests {
     #[test]
     fn avx_and_portable_traversals_agree() {
         if !x86_64_v3() {
+            eprintln!("avx_and_portable_traversals_agree: SKIPPED, this CPU lacks AVX2/FMA (x86-64-v3); only the portable traversal ran");
             return;
         }
         let mesh = soup();

@@ -32,6 +32,12 @@ pub struct WideNode {
     pub inner: u8,
 }
 
+// `hit_children_avx` reads each `planes[k]` row, 8 floats, with one aligned 32-byte load:
+// the layout must keep every row on a 32-byte boundary.
+const _: () = assert!(std::mem::size_of::<[Vec4; 2]>() == 32);
+const _: () = assert!(std::mem::align_of::<WideNode>() % 32 == 0);
+const _: () = assert!(std::mem::offset_of!(WideNode, planes) % 32 == 0);
+
 /// The triangles of one leaf (at most 3), lane by lane, for a 4-wide any-hit test.
 #[derive(Clone, Copy)]
 #[repr(C, align(16))]

@@ -3,10 +3,10 @@
 //! everything that changes its pixels, and kept in memory with its own noise.
 
 use super::*;
-use crate::resources::ReferenceCache;
-use crate::scene::{EnvironmentConfig, GeometryConfig};
 use crate::envmap::source::pattern_path;
 use crate::io::write_bytes_atomic;
+use crate::resources::ReferenceCache;
+use crate::scene::{EnvironmentConfig, GeometryConfig};
 use crate::systems::shading::{ShadingConfig, PIXEL_FILTER};
 use std::path::Path;
 
@@ -35,7 +35,10 @@ pub(super) fn reference_run(
         eprintln!("compare: reference ({} spp, {} frames)", config.spp, scene.frame_count);
     }
     let cache = ReferenceCache::new(dir.clone(), opts.no_cache);
-    let played = app::play(s, &PlayOptions { out: Some(out_dir.join("reference")), progress: opts.progress, truth: None, reference_cache: Some(cache) })?;
+    let played = app::play(
+        s,
+        &PlayOptions { out: Some(out_dir.join("reference")), progress: opts.progress, truth: None, reference_cache: Some(cache) },
+    )?;
     let mut res = played.resources;
     let truth = res.truth.take().ok_or_else(|| fail("the reference run recorded nothing"))?;
     let log = res.reference_cache.take().map(|c| c.log).unwrap_or_default();
@@ -45,7 +48,14 @@ pub(super) fn reference_run(
     let per_frame: Vec<ReferenceFrame> = log
         .iter()
         .zip(&truth.noise)
-        .map(|(l, n)| ReferenceFrame { frame: l.frame, seconds: l.seconds, cached: l.cached, shadow_rays: l.shadow_rays, noise_rmse: n.rmse, noise_e: n.e })
+        .map(|(l, n)| ReferenceFrame {
+            frame: l.frame,
+            seconds: l.seconds,
+            cached: l.cached,
+            shadow_rays: l.shadow_rays,
+            noise_rmse: n.rmse,
+            noise_e: n.e,
+        })
         .collect();
     let f = per_frame.len().max(1) as f64;
     let pairs: Vec<[f64; 2]> = per_frame.iter().filter_map(|r| r.noise_e).collect();

@@ -1,4 +1,4 @@
-//! Importance sampling of a lat-long map (DESIGN §3): a piecewise-constant 2-D distribution
+//! Importance sampling of a lat-long map: a piecewise-constant 2-D distribution
 //! over the image, `p(u, v) ∝ luminance · sin θ`, turned into a solid-angle pdf
 //! `p(ω) = p(u, v) / (2π² sin θ)`.
 //!
@@ -6,6 +6,7 @@
 //! CDF steps below the f32 resolution of the running sum, and they are never drawn.
 
 use super::EnvMap;
+use crate::color::luminance_f64;
 use glam::Vec3;
 use std::f64::consts::PI;
 
@@ -166,12 +167,6 @@ impl Distribution2D {
         let pdf_u = self.rows[j].pdf(u);
         pdf_u * pdf_v / (2.0 * PI * PI * sin_t)
     }
-}
-
-/// Rec. 709 luminance in f64.
-#[inline]
-fn luminance_f64(c: Vec3) -> f64 {
-    0.2126 * c.x as f64 + 0.7152 * c.y as f64 + 0.0722 * c.z as f64
 }
 
 /// `v` kept off the poles, where `sin θ = 0` would make the solid-angle pdf infinite.

@@ -1,7 +1,7 @@
 //! Lat-long environment maps: the mapping between directions and texels, lookup, and the
 //! sampling distribution, plus the sources a video environment map (VEM) is made from.
 //!
-//! Convention (DESIGN §3, Mitsuba 3's `envmap` with identity transform): a unit direction
+//! Convention (Mitsuba 3's `envmap` with identity transform): a unit direction
 //! `d = (x, y, z)` maps to `u = fract(atan2(x, −z) / 2π)`, `v = acos(y) / π`; texel
 //! `(i, j) = (⌊u·W⌋, ⌊v·H⌋)`, row 0 at the zenith. Texels are constant (no filtering).
 
@@ -51,7 +51,7 @@ impl EnvMap {
     }
 }
 
-/// `(u, v)` in [0, 1)² of a unit direction (DESIGN §3).
+/// `(u, v)` in [0, 1)² of a unit direction.
 #[inline]
 pub fn dir_to_uv(d: Vec3) -> Vec2 {
     let (x, y, z) = (d.x as f64, d.y as f64, d.z as f64);

@@ -177,10 +177,8 @@ impl Scene {
                 schedules.push((v.name.clone(), v.schedule.clone()));
             }
         }
-        let reference = reference.unwrap_or_else(|| ScheduleConfig {
-            shading: ShadingConfig::Reference(Reference::default()),
-            ..file.schedule.clone()
-        });
+        let reference = reference
+            .unwrap_or_else(|| ScheduleConfig { shading: ShadingConfig::Reference(Reference::default()), ..file.schedule.clone() });
         Ok(Scene {
             path: path.to_path_buf(),
             assets,

@@ -73,11 +73,7 @@ impl System for WriteRunReport {
 
     fn run(&mut self, _world: &mut World, res: &mut Resources) -> Result<()> {
         let path = res.run_file("run", "json");
-        let plan = res
-            .reports
-            .get("plan")
-            .and_then(|p| serde_json::from_value::<Vec<PlanEntry>>(p.clone()).ok())
-            .unwrap_or_default();
+        let plan = res.reports.get("plan").and_then(|p| serde_json::from_value::<Vec<PlanEntry>>(p.clone()).ok()).unwrap_or_default();
         let mut reports = res.reports.clone();
         reports.remove("plan");
         let report = RunReport {

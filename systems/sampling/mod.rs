@@ -33,6 +33,7 @@ pub use importance::{draw_frame, SampleImportance};
 pub use uniform::SampleUniform;
 pub use xi::{xi_points, XiPattern};
 
+use crate::color::luminance;
 use crate::components::{EnvFrame, Sample};
 use crate::envmap::{texel_solid_angle, Distribution2D, EnvMap};
 use crate::resources::Resources;
@@ -74,6 +75,15 @@ impl SamplerConfig {
         self.draw().samples
     }
 
+    /// The same sampler drawing `n` samples per frame (budget sweeps, tests).
+    pub fn with_samples_per_frame(&self, n: u32) -> SamplerConfig {
+        let mut c = self.clone();
+        match &mut c {
+            SamplerConfig::Importance(d) | SamplerConfig::Uniform(d) => d.samples = n,
+        }
+        c
+    }
+
     fn draw(&self) -> &Draw {
         match self {
             SamplerConfig::Importance(d) | SamplerConfig::Uniform(d) => d,
@@ -86,16 +96,14 @@ impl SamplerConfig {
         let n = self.samples_per_frame() as u64;
         count(&format!("{field}.samples"), n, 1, 1 << 20)?;
         if frames * n > u32::MAX as u64 {
-            return Err((
-                format!("{field}.samples"),
-                format!("{n} samples × {frames} frames exceeds 2³² samples (sample ids are u32)"),
-            ));
+            return Err((format!("{field}.samples"), format!("{n} samples × {frames} frames exceeds 2³² samples (sample ids are u32)")));
         }
         Ok(())
     }
 
-    /// The probability of each texel (row-major, summing to 1) that a sample's direction
-    /// falls in it, for samplers with a closed-form density; `None` otherwise.
+    /// The probability of each texel (row-major, summing to 1) that a drawn sample's
+    /// direction falls in it, for samplers with a closed-form density; `None` otherwise (and
+    /// for a black map).
     pub fn texel_probabilities(&self, map: &EnvMap) -> Option<Vec<f64>> {
         let (w, h) = (map.width, map.height);
         match self {
@@ -104,7 +112,12 @@ impl SamplerConfig {
                 (!dist.is_black()).then(|| (0..w * h).map(|k| dist.texel_probability(k % w, k / w)).collect())
             }
             SamplerConfig::Uniform(_) => {
-                Some((0..w * h).map(|k| texel_solid_angle(k / w, w, h) / (4.0 * std::f64::consts::PI)).collect())
+                // Uniform in solid angle over the texels that carry light (the others' samples
+                // are skipped).
+                let p: Vec<f64> =
+                    (0..w * h).map(|k| if luminance(map.texels[k]) > 0.0 { texel_solid_angle(k / w, w, h) } else { 0.0 }).collect();
+                let sum: f64 = p.iter().sum();
+                (sum > 0.0).then(|| p.iter().map(|x| x / sum).collect())
             }
         }
     }

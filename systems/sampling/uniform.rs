@@ -65,7 +65,13 @@ impl System for SampleUniform {
                     let dir = DVec3::new(r * c, z, r * s).normalize().as_vec3();
                     let l = map.lookup(dir);
                     let lum = luminance(l);
-                    (lum > 0.0).then(|| Sample { id: t * p.samples + k, frame: t, dir, weight: (l.as_dvec3() * scale).as_vec3(), env_luminance: lum })
+                    (lum > 0.0).then(|| Sample {
+                        id: t * p.samples + k,
+                        frame: t,
+                        dir,
+                        weight: (l.as_dvec3() * scale).as_vec3(),
+                        env_luminance: lum,
+                    })
                 })
                 .collect();
             (samples.is_empty(), samples)

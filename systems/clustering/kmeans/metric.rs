@@ -1,4 +1,4 @@
-//! The clustering metric `D(u,v) = α·P + β·L + γ·T` (paper Eq. 3–6, DESIGN §1) and the
+//! The clustering metric `D(u,v) = α·P + β·L + γ·T` (paper Eq. 3–6) and the
 //! points it measures.
 //!
 //! Samples are mapped once to [`Point`]s whose luminance and time coordinates are already

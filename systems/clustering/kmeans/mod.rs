@@ -1,4 +1,4 @@
-//! `cluster_kmeans` — the paper's spatio-temporal light clustering (§3.2–3.3, DESIGN §1):
+//! `cluster_kmeans` — the paper's spatio-temporal light clustering (paper §3.2–3.3):
 //! k-means over all samples of all frames together with
 //! `D(u,v) = α·P + β·L + γ·T`, then one light per cluster.
 //!
@@ -42,7 +42,7 @@
 //!
 //! Speed (`cargo bench --bench clustering`, 2 threads, measured figures in README): at the
 //! paper's size — 100 frames × 1024 sun-sky samples, k = 512 — the run converges in 113
-//! iterations in under 2 s with 136× fewer distance evaluations than brute force. `P` is evaluated as `atan2(|u×v|, u·v)/π`, equal to DESIGN's
+//! iterations in under 2 s with 136× fewer distance evaluations than brute force. `P` is evaluated as `atan2(|u×v|, u·v)/π`, equal to
 //! `arccos(u·v)/π` but accurate near 0 and π, which the bound tests need.
 //!
 //! Samples are sorted by [`Sample::id`] first (hecs order is arbitrary); all parallel work is

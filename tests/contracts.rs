@@ -1,0 +1,332 @@
+//! The contracts of the families, for every preset of every variant, through the path users
+//! take: RON text → `Scene::parse` (validation) → `build_schedule` → `System::run`. A new
+//! sampler, clusterer or shader is covered here by adding its preset to its family's
+//! `presets()`; no test code changes.
+
+use crate::common::{chi2, chi2_p_value, scene_in, temp_dir, world_for};
+use dibl_ecs::color::luminance;
+use dibl_ecs::components::{Lifetime, Light, RadianceTrack, Sample};
+use dibl_ecs::envmap::io::write_exr;
+use dibl_ecs::envmap::{dir_to_uv, texel_of, texel_solid_angle};
+use dibl_ecs::resources::{PrimaryHit, Resources};
+use dibl_ecs::scene::to_ron;
+use dibl_ecs::systems::build_schedule;
+use dibl_ecs::systems::clustering::{ClustererConfig, Energy};
+use dibl_ecs::systems::sampling::SamplerConfig;
+use dibl_ecs::systems::shading::ShadingConfig;
+use glam::{DVec3, Vec3};
+use hecs::World;
+use std::path::Path;
+
+/// Run `f` on a rayon pool of `threads` threads.
+fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool").install(f)
+}
+
+/// Parse `text` (paths relative to `dir`), build its schedule and run the preprocess stage.
+fn preprocess(text: &str, dir: &Path) -> (World, Resources, dibl_ecs::schedule::Schedule) {
+    let scene = scene_in(text, dir);
+    let mut schedule = build_schedule(&scene);
+    std::fs::create_dir_all(dir.join("out")).expect("out dir");
+    let (mut world, mut res) = world_for(scene, &dir.join("out"));
+    schedule.run_preprocess(&mut world, &mut res).unwrap_or_else(|e| panic!("preprocess: {e}"));
+    (world, res, schedule)
+}
+
+/// Preprocess, then every frame; returns each frame's image and the resources at the end.
+fn play_frames(text: &str, dir: &Path) -> (World, Resources, Vec<Vec<Vec3>>) {
+    let (mut world, mut res, mut schedule) = preprocess(text, dir);
+    let mut frames = Vec::new();
+    for t in res.frames.clone() {
+        schedule.run_frame(&mut world, &mut res, t).unwrap_or_else(|e| panic!("frame {t}: {e}"));
+        frames.push(res.framebuffer.clone());
+    }
+    (world, res, frames)
+}
+
+fn samples_of(world: &World) -> Vec<Sample> {
+    let mut s: Vec<Sample> = world.query::<&Sample>().iter().copied().collect();
+    s.sort_by_key(|s| s.id);
+    s
+}
+
+type LightRow = (Light, Lifetime, Option<Vec<Vec3>>);
+
+fn lights_of(world: &World) -> Vec<LightRow> {
+    let mut l: Vec<LightRow> =
+        world.query::<(&Light, &Lifetime, Option<&RadianceTrack>)>().iter().map(|(l, t, tr)| (*l, *t, tr.map(|tr| tr.0.clone()))).collect();
+    l.sort_by_key(|l| l.0.id);
+    l
+}
+
+/// A 16×8 map with a gradient, a bright texel and a few black ones, written as EXR.
+fn write_test_map(dir: &Path) -> Vec<Vec3> {
+    let (w, h) = (16, 8);
+    let texels: Vec<Vec3> = (0..w * h)
+        .map(|k| {
+            let (i, j) = (k % w, k / w);
+            if (i + 3 * j) % 13 == 0 {
+                Vec3::ZERO
+            } else if (i, j) == (5, 2) {
+                Vec3::new(60.0, 50.0, 40.0)
+            } else {
+                Vec3::new(0.3 + 0.1 * i as f32, 0.2 + 0.05 * (j * j) as f32, 0.4)
+            }
+        })
+        .collect();
+    write_exr(&dir.join("map.exr"), w, h, &texels).expect("write map");
+    texels
+}
+
+const SMALL_GEOMETRY: &str = r#"camera: (eye: (0.0, 1.0, 5.0), target: (0.0, 0.5, 0.0), fov_y: 40.0, width: 8, height: 8),
+    geometry: [ Plane(center: (0.0, 0.0, 0.0), normal: (0.0, 1.0, 0.0), size: 10.0, albedo: (0.5, 0.5, 0.5)) ],
+    output: (formats: []),"#;
+
+// ---------------------------------------------------------------------------------------
+// Samplers
+
+#[test]
+fn every_sampler_keeps_its_contract() {
+    let dir = temp_dir("contract-sampler");
+    let map = write_test_map(&dir);
+    let (w, h) = (16usize, 8usize);
+    let power: DVec3 = (0..w * h).map(|k| map[k].as_dvec3() * texel_solid_angle(k / w, w, h)).sum();
+    for (name, preset) in SamplerConfig::presets() {
+        // Enough samples that a 10% bias of the uniform sampler (the noisiest) is > 4σ.
+        let n = 1 << 16;
+        let sampler = preset.with_samples_per_frame(n);
+        let frames = 3;
+        let text = format!(
+            r#"Scene(name: "s", {SMALL_GEOMETRY} environment: Rotating(path: "map.exr", frames: {frames}, turns: 0.0),
+                schedule: (seed: 3, sampler: {}, clusterer: PerFrame))"#,
+            to_ron(&sampler)
+        );
+        let (world, res, _) = preprocess(&text, &dir);
+        let samples = samples_of(&world);
+        assert!(!samples.is_empty(), "{name}: no samples");
+        // Ids by the rule `t · N + k`, k < N, unique.
+        let mut ids: Vec<u32> = samples.iter().map(|s| s.id).collect();
+        ids.dedup();
+        assert_eq!(ids.len(), samples.len(), "{name}: duplicate ids");
+        for s in &samples {
+            assert_eq!(s.id / n, s.frame, "{name}: id {} is not frame {} · {n} + k", s.id, s.frame);
+            assert!(s.frame < res.frame_count);
+            assert!(s.weight.is_finite() && luminance(s.weight) > 0.0, "{name}: weight {}", s.weight);
+            assert!((s.dir.length() - 1.0).abs() < 1e-5, "{name}: direction {}", s.dir);
+        }
+        // Each frame's Σ weight estimates the frame's power without bias: within 4σ, σ from
+        // the frame's own weights (as if independent: conservative for stratified points).
+        for t in 0..frames {
+            let ws: Vec<f64> = samples.iter().filter(|s| s.frame == t).map(|s| luminance(s.weight) as f64).collect();
+            let sum: f64 = ws.iter().sum();
+            let mean = (0..n).map(|k| ws.get(k as usize).copied().unwrap_or(0.0)).sum::<f64>() / n as f64;
+            let var = (0..n).map(|k| (ws.get(k as usize).copied().unwrap_or(0.0) - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+            let sigma = (n as f64 * var).sqrt();
+            let want = luminance(power.as_vec3()) as f64;
+            assert!((sum - want).abs() <= 4.0 * sigma + 1e-5 * want, "{name}, frame {t}: Σ lum(c) = {sum}, power {want}, σ {sigma}");
+        }
+        // Directions follow the sampler's own texel probabilities (chi-square, frame 0).
+        if let Some(p) = sampler.texel_probabilities(&dibl_ecs::envmap::EnvMap { width: w, height: h, texels: map.clone() }) {
+            let first: Vec<&Sample> = samples.iter().filter(|s| s.frame == 0).collect();
+            let mut observed = vec![0.0; w * h];
+            for s in &first {
+                let (i, j) = texel_of(dir_to_uv(s.dir), w, h);
+                observed[j * w + i] += 1.0;
+            }
+            let expected: Vec<f64> = p.iter().map(|q| q * first.len() as f64).collect();
+            let (stat, dof) = chi2(&observed, &expected);
+            let pv = chi2_p_value(stat, dof);
+            assert!(pv > 1e-4, "{name}: chi-square {stat:.1} on {dof} dof, p = {pv:.2e}");
+        }
+        // Thread independence: the same samples, bit for bit, on 1 and 2 threads (the preset's
+        // own budget), and the same in a second run.
+        let small = text.replace(&to_ron(&sampler), &to_ron(&preset));
+        let bits = |s: &[Sample]| format!("{s:?}");
+        let one = on_threads(1, || samples_of(&preprocess(&small, &dir).0));
+        let two = on_threads(2, || samples_of(&preprocess(&small, &dir).0));
+        let again = samples_of(&preprocess(&small, &dir).0);
+        assert_eq!(bits(&one), bits(&two), "{name}: samples depend on the thread count");
+        assert_eq!(bits(&one), bits(&again), "{name}: samples differ between runs");
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Clusterers
+
+#[test]
+fn every_clusterer_keeps_its_contract() {
+    let dir = temp_dir("contract-clusterer");
+    for (name, preset) in ClustererConfig::presets() {
+        let text = format!(
+            r#"Scene(name: "c", {SMALL_GEOMETRY}
+                environment: SunSky(width: 32, height: 16, frames: 6, sun_path: [(90.0, 20.0), (200.0, 50.0)]),
+                schedule: (seed: 5, sampler: Importance(samples: 48), clusterer: {}))"#,
+            to_ron(&preset)
+        );
+        let (world, res, _) = play_frames(&text, &dir);
+        let samples = samples_of(&world);
+        let lights = lights_of(&world);
+        let frames = res.frame_count;
+        assert!(!lights.is_empty(), "{name}: no lights");
+        let mut ids: Vec<u32> = lights.iter().map(|l| l.0.id).collect();
+        ids.dedup();
+        assert_eq!(ids.len(), lights.len(), "{name}: duplicate light ids");
+        let mut members = 0u64;
+        for (l, life, track) in &lights {
+            assert!(l.dir.is_finite() && (l.dir.length() - 1.0).abs() < 1e-5, "{name}: light {} direction {}", l.id, l.dir);
+            assert!(l.radiance.is_finite(), "{name}: light {} radiance", l.id);
+            assert!(life.start <= life.end && life.end < frames, "{name}: lifetime {life:?}");
+            assert!(l.members >= 1, "{name}: light {} has no members", l.id);
+            if !preset.lights_persist() {
+                assert_eq!(life.start, life.end, "{name} says its lights live one frame");
+            }
+            if let Some(tr) = track {
+                assert_eq!(tr.len() as u32, life.frames(), "{name}: track length");
+            }
+            members += l.members as u64;
+        }
+        assert_eq!(members, samples.len() as u64, "{name}: members do not add up to the samples");
+        let sum_c = |it: &mut dyn Iterator<Item = &Sample>| it.map(|s| s.weight.as_dvec3()).sum::<DVec3>();
+        let close = |a: DVec3, b: DVec3| (a - b).abs().max_element() <= 1e-5 * b.abs().max_element().max(1e-30);
+        match preset.energy() {
+            Energy::PerFrame => {
+                for t in 0..frames {
+                    let alive: DVec3 = lights
+                        .iter()
+                        .filter(|l| l.1.contains(t))
+                        .map(|(l, life, tr)| tr.as_ref().map_or(l.radiance, |tr| tr[(t - life.start) as usize]).as_dvec3())
+                        .sum();
+                    let want = sum_c(&mut samples.iter().filter(|s| s.frame == t));
+                    assert!(close(alive, want), "{name}, frame {t}: alive lights carry {alive}, the frame's samples {want}");
+                }
+            }
+            Energy::OverLifetime => {
+                let total: DVec3 = lights.iter().map(|(l, life, _)| l.radiance.as_dvec3() * life.frames() as f64).sum();
+                let want = sum_c(&mut samples.iter());
+                assert!(close(total, want), "{name}: Σ R·frames = {total}, Σ c = {want}");
+            }
+        }
+        // What activation handed to shading in the last frame is what the lights say.
+        let last = frames - 1;
+        let alive: Vec<u32> = lights.iter().filter(|l| l.1.contains(last)).map(|l| l.0.id).collect();
+        assert_eq!(res.active.ids, alive, "{name}: active lights of the last frame");
+        let bits = |l: &[LightRow]| format!("{l:?}");
+        let one = on_threads(1, || lights_of(&preprocess(&text, &dir).0));
+        let two = on_threads(2, || lights_of(&preprocess(&text, &dir).0));
+        assert_eq!(bits(&one), bits(&two), "{name}: lights depend on the thread count");
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Shading × every light source
+
+/// Every light source a shader can be lit by: each clusterer preset on importance samples
+/// (256 per frame); `None` for shaders that sample the environment themselves.
+fn light_sources(shading: &ShadingConfig) -> Vec<Option<(&'static str, ClustererConfig)>> {
+    if shading.uses_lights() {
+        ClustererConfig::presets().into_iter().map(Some).collect()
+    } else {
+        vec![None]
+    }
+}
+
+#[test]
+fn every_shader_with_every_light_source_passes_the_white_furnace() {
+    // Constant environment 1, albedo a = 0.5, a closed convex sphere: every surface pixel has
+    // expected value a, and every background pixel shows exactly 1. The bound per
+    // combination: the mean over surface pixels within a · 1.5/√M of a, M the estimator's
+    // samples per pixel (lights alive per frame, or spp); that is 3σ of the mean of a
+    // cosine-weighted M-sample estimate (σ ≈ 1.3a/√M per pixel, less after averaging) and
+    // rejects every normalisation error (π, 2, 4π) by far.
+    let dir = temp_dir("contract-furnace");
+    let a = 0.5;
+    for (shader, shading) in ShadingConfig::presets() {
+        for source in light_sources(&shading) {
+            let clusterer = source.as_ref().map_or(ClustererConfig::PerFrame, |s| s.1.clone());
+            let label = format!("{shader} × {}", source.as_ref().map_or("its own samples", |s| s.0));
+            let text = format!(
+                r#"Scene(name: "furnace",
+                    camera: (eye: (0.0, 0.0, 4.0), target: (0.0, 0.0, 0.0), fov_y: 40.0, width: 24, height: 24),
+                    geometry: [ Sphere(center: (0.0, 0.0, 0.0), radius: 1.0, albedo: ({a}, {a}, {a}), segments: 32) ],
+                    environment: Constant(radiance: (1.0, 1.0, 1.0), frames: 2),
+                    output: (formats: []),
+                    schedule: (seed: 11, sampler: Importance(samples: 256), clusterer: {}, shading: {}))"#,
+                to_ron(&clusterer),
+                to_ron(&shading)
+            );
+            let (_, res, frames) = play_frames(&text, &dir);
+            let gb = res.gbuffer.as_ref().expect("G-buffer");
+            let m = match shading.samples_per_pixel() {
+                Some(spp) => spp as f64,
+                None => {
+                    let alive = &res.stats.lights_active;
+                    alive.iter().map(|&x| x as f64).sum::<f64>() / alive.len() as f64
+                }
+            };
+            let bound = a * 1.5 / m.sqrt();
+            for (t, img) in frames.iter().enumerate() {
+                assert!(img.iter().all(|c| c.is_finite()), "{label}: non-finite pixel in frame {t}");
+                let mut lit = Vec::new();
+                for (p, c) in gb.pixels.iter().zip(img) {
+                    match p {
+                        PrimaryHit::Hit { .. } => lit.push(luminance(*c) as f64),
+                        PrimaryHit::Miss { .. } => assert_eq!(*c, Vec3::ONE, "{label}: background must show the environment"),
+                    }
+                }
+                assert!(lit.len() > 100, "{label}: the sphere covers {} pixels", lit.len());
+                let mean = lit.iter().sum::<f64>() / lit.len() as f64;
+                assert!((mean - a).abs() <= bound, "{label}, frame {t}: mean {mean:.4}, want {a} ± {bound:.4} (M = {m:.0})");
+            }
+        }
+    }
+}
+
+#[test]
+fn where_reuse_is_scheduled_it_is_bit_identical_to_tracing() {
+    // A box over a ground plane under a moving sun: shadows everywhere. For every shader and
+    // light source whose schedule keeps visibility masks, the frames equal those of tracing
+    // every shadow ray (`--no-reuse`), bit for bit.
+    let dir = temp_dir("contract-reuse");
+    let mut checked = 0;
+    for (shader, shading) in ShadingConfig::presets() {
+        for source in light_sources(&shading) {
+            let clusterer = source.as_ref().map_or(ClustererConfig::PerFrame, |s| s.1.clone());
+            let text = format!(
+                r#"Scene(name: "reuse",
+                    camera: (eye: (4.0, 3.0, 6.0), target: (0.0, 0.5, 0.0), fov_y: 40.0, width: 24, height: 16),
+                    geometry: [
+                        Plane(center: (0.0, 0.0, 0.0), normal: (0.0, 1.0, 0.0), size: 20.0, albedo: (0.5, 0.5, 0.5)),
+                        Box(min: (-1.0, 0.0, -1.0), max: (1.0, 1.5, 1.0), albedo: (0.7, 0.3, 0.2)),
+                    ],
+                    environment: SunSky(width: 32, height: 16, frames: 4, sun_path: [(90.0, 20.0), (200.0, 40.0)]),
+                    output: (formats: []),
+                    schedule: (seed: 2, sampler: Importance(samples: 32), clusterer: {}, shading: {}))"#,
+                to_ron(&clusterer),
+                to_ron(&shading)
+            );
+            let scene = scene_in(&text, &dir);
+            if !build_schedule(&scene).entries().iter().any(|e| e.system == "cache_visibility") {
+                continue;
+            }
+            let label = format!("{shader} × {}", source.as_ref().map_or("-", |s| s.0));
+            let (_, _, with) = play_frames(&text, &dir);
+            let (mut world, mut res, mut sched) = {
+                let scene =
+                    scene_in(&text, &dir).resolve(&dibl_ecs::scene::Overrides { no_reuse: true, ..Default::default() }).expect("resolve");
+                let mut sched = build_schedule(&scene);
+                std::fs::create_dir_all(dir.join("out")).expect("out dir");
+                let (mut world, mut res) = world_for(scene, &dir.join("out"));
+                sched.run_preprocess(&mut world, &mut res).expect("preprocess");
+                (world, res, sched)
+            };
+            assert!(!sched.entries().iter().any(|e| e.system == "cache_visibility"));
+            for (t, img) in with.iter().enumerate() {
+                sched.run_frame(&mut world, &mut res, t as u32).expect("frame");
+                let same = img.iter().zip(&res.framebuffer).all(|(x, y)| x.to_array().map(f32::to_bits) == y.to_array().map(f32::to_bits));
+                assert!(same, "{label}: frame {t} differs with reuse");
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 2, "reuse was scheduled for {checked} combinations only");
+}
