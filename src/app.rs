@@ -158,7 +158,9 @@ pub fn summary(p: &Played) -> String {
         "frames {frames}, samples {}, lights {}, lights alive per frame {mean_lights:.1}\n",
         r.stats.samples, r.stats.lights
     ));
-    if let Some(k) = r.reports.get("cluster_kmeans") {
+    // The clusterer's iteration, for clusterers that report one.
+    let clusterer = r.timings.roles.iter().find(|(_, role)| **role == Role::Clusterer).map(|(name, _)| name);
+    if let Some(k) = clusterer.and_then(|c| r.reports.get(c)).filter(|k| k.get("iterations").is_some_and(|i| i.is_u64())) {
         s.push_str(&format!(
             "k-means: {} iterations, stopped: {}, final Σ D = {:.3}\n",
             k["iterations"],

@@ -76,13 +76,20 @@ fn compare_writes_every_file_with_finite_numbers_and_caches_the_reference() {
     let strip = image::open(out.join("preview_0003.png")).unwrap();
     assert_eq!((strip.width(), strip.height()), (4 * 24 + 3 * 4, 2 * (16 + 22) + 4), "7 tiles, four per row");
     assert!(image::open(out.join("error_vs_time.png")).unwrap().width() > 100);
+    // Methods are scored in memory: no frame files unless asked for.
+    assert!(!out.join("default").join("frames").exists(), "compare wrote frames nobody asked for");
+    assert!(out.join("default").join("run.json").exists());
     // Again: the reference comes from the cache, and every score is the same.
-    let again = compare(&scene, &CompareOptions { variants: Some(vec!["default".into(), "pixel@4".into()]), ..opts }).unwrap();
+    let again = compare(&scene, &CompareOptions { variants: Some(vec!["default".into(), "pixel@4".into()]), ..opts.clone() }).unwrap();
     assert_eq!(again.reference.frames_rendered, 0);
     assert_eq!(again.reference.noise_e, report.reference.noise_e);
     assert_eq!(again.variants.len(), 2);
     assert_eq!((again.variants[0].rmse, again.variants[0].e), (default.rmse, default.e));
     assert_eq!(again.variants[1].e, report.variants[4].e);
+    // Asked for, the frames are written, and the scores do not change.
+    let written = compare(&scene, &CompareOptions { variants: Some(vec!["kmeans".into()]), write_frames: true, ..opts.clone() }).unwrap();
+    assert!(out.join("kmeans").join("frames").join("0003.exr").exists());
+    assert_eq!((written.variants[0].rmse, written.variants[0].e), (report.variants[3].rmse, report.variants[3].e));
 }
 
 #[test]

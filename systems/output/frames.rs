@@ -47,7 +47,9 @@ impl System for WriteFrame {
                 what: format!("frame {t}, pixel ({}, {}): {}", k % w as usize, k / w as usize, res.framebuffer[k]),
             });
         }
-        create_dir(&res.out_dir.join("frames"))?;
+        if self.exr || self.png {
+            create_dir(&res.out_dir.join("frames"))?;
+        }
         if self.exr {
             let p = frame_path(&res.out_dir, t, "exr");
             write_exr(&p, w as usize, h as usize, &res.framebuffer)?;
