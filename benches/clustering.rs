@@ -29,9 +29,9 @@ fn sun_sky_samples(frames: u32) -> (Vec<Sample>, u32) {
     if let EnvironmentConfig::SunSky { frames: f, .. } = &mut scene.environment {
         *f = frames;
     }
-    // The frame count is resolved from the environment at parse time: keep it in step.
-    scene.frame_count = scene.environment.frame_count();
-    scene.run.frames = 0..scene.frame_count;
+    // Re-derive the frame count from the edited environment.
+    let env = scene.environment.clone();
+    scene.set_environment(env);
     scene.schedule.sampler =
         SamplerConfig::Importance(Draw { samples: SAMPLES_PER_FRAME, xi: XiPattern::Independent, same_every_frame: false });
     let seed = scene.schedule.seed;

@@ -88,9 +88,9 @@ fn main() {
             if let dibl_ecs::scene::EnvironmentConfig::SunSky { frames, .. } = &mut s.environment {
                 *frames = 8;
             }
-            // The frame count is resolved from the environment at parse time: keep it in step.
-            s.frame_count = s.environment.frame_count();
-            s.run.frames = 0..s.frame_count;
+            // Re-derive the frame count from the edited environment.
+            let env = s.environment.clone();
+            s.set_environment(env);
             let p = run(threads, s, &out, false);
             let frames = p.resources.stats.shadow_rays.len() as f64;
             let rays: u64 = p.resources.stats.shadow_rays.iter().sum();

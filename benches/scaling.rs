@@ -23,9 +23,9 @@ fn set_frames(s: &mut Scene, n: u32) {
     if let EnvironmentConfig::SunSky { frames, .. } = &mut s.environment {
         *frames = n;
     }
-    // The frame count is resolved from the environment at parse time: keep it in step.
-    s.frame_count = s.environment.frame_count();
-    s.run.frames = 0..s.frame_count;
+    // Re-derive the frame count from the edited environment.
+    let env = s.environment.clone();
+    s.set_environment(env);
 }
 
 fn set_samples(s: &mut Scene, n: u32) {

@@ -8,7 +8,7 @@ use crate::resources::{GroundTruth, ReferenceCache, Resources};
 use crate::scene::Scene;
 use crate::schedule::Role;
 use crate::systems::build_schedule;
-use crate::Result;
+use crate::{Error, Result};
 use hecs::World;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -49,7 +49,7 @@ pub fn default_out_dir(scene: &Scene) -> PathBuf {
 pub fn plan(scene: &Scene) -> String {
     let s = build_schedule(scene);
     let frames = &scene.run.frames;
-    let n = frames.end - frames.start;
+    let n = frames.end.saturating_sub(frames.start);
     format!(
         "scene {} (variant `{}`), {n} frame{} ({}..{} of {})\n{}",
         scene.path.display(),
@@ -66,6 +66,14 @@ pub fn plan(scene: &Scene) -> String {
 pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
     let out_dir = opts.out.clone().unwrap_or_else(|| default_out_dir(&scene));
     let frames = scene.run.frames.clone();
+    // `Scene::resolve` checks the range; a scene edited through the library may not have.
+    if frames.start >= frames.end || frames.end > scene.frame_count {
+        return Err(Error::value(
+            &scene.path,
+            "frames",
+            format!("range {}..{} is empty or outside the VEM's 0..{}", frames.start, frames.end, scene.frame_count),
+        ));
+    }
     create_dir(&out_dir)?;
     remove_stale_temp_files(&out_dir);
     let mut schedule = build_schedule(&scene);

@@ -161,7 +161,8 @@ pub struct VariantSummary {
     pub lights_alive: Option<f64>,
     /// Seconds of the method's preprocess (sampling, clustering).
     pub preprocess_seconds: f64,
-    /// Seconds of the shared setup (environment, geometry, BVH, primary rays).
+    /// Seconds of the shared setup: the systems whose role is `Setup` (environment,
+    /// geometry, BVH, primary rays, loading a light file; not writing `lights.ron`).
     pub setup_seconds: f64,
     /// Mean seconds per frame (activation and shading).
     pub per_frame_seconds: f64,

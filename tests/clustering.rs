@@ -203,9 +203,9 @@ fn sun_sky_samples(frames: u32, n: u32) -> (Vec<Sample>, Resources, World) {
         // Half resolution keeps the test fast; the sun stays a few texels wide.
         (*width, *height) = (256, 128);
     }
-    // The frame count is resolved from the environment at parse time: keep it in step.
-    scene.frame_count = scene.environment.frame_count();
-    scene.run.frames = 0..scene.frame_count;
+    // Re-derive the frame count from the edited environment.
+    let env = scene.environment.clone();
+    scene.set_environment(env);
     scene.schedule.sampler = SamplerConfig::Importance(Draw { samples: n, xi: XiPattern::Independent, same_every_frame: false });
     let sampler = scene.schedule.sampler.clone();
     let mut res = Resources::new(Arc::new(scene), std::env::temp_dir());
@@ -305,7 +305,7 @@ fn metric_terms_match_design_and_form_a_metric() {
         for x in [t.p, t.l, t.t] {
             assert!((0.0..=1.0).contains(&x), "term {x} outside [0, 1]");
         }
-        // DESIGN §1, literally.
+        // The metric as docs/design.md §1 writes it, literally.
         let (su, sv) = (&samples[a], &samples[b]);
         let p = (su.dir.as_dvec3().normalize().dot(sv.dir.as_dvec3().normalize())).clamp(-1.0, 1.0).acos() / std::f64::consts::PI;
         assert!((t.p - p).abs() < 1e-6, "P {} vs acos form {p}", t.p);

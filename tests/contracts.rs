@@ -114,19 +114,30 @@ fn every_sampler_keeps_its_contract() {
             assert!(s.weight.is_finite() && luminance(s.weight) > 0.0, "{name}: weight {}", s.weight);
             assert!((s.dir.length() - 1.0).abs() < 1e-5, "{name}: direction {}", s.dir);
         }
-        // Each frame's Σ weight estimates the frame's power without bias: within 4σ, σ from
-        // the frame's own weights (as if independent: conservative for stratified points).
+        // Each frame's Σ weight estimates the frame's power without bias, in every channel:
+        // within 4σ, σ from the frame's own weights (as if independent: conservative for
+        // stratified points). Skipped samples count as weight 0.
         for t in 0..frames {
-            let ws: Vec<f64> = samples.iter().filter(|s| s.frame == t).map(|s| luminance(s.weight) as f64).collect();
-            let sum: f64 = ws.iter().sum();
-            let mean = (0..n).map(|k| ws.get(k as usize).copied().unwrap_or(0.0)).sum::<f64>() / n as f64;
-            let var = (0..n).map(|k| (ws.get(k as usize).copied().unwrap_or(0.0) - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-            let sigma = (n as f64 * var).sqrt();
-            let want = luminance(power.as_vec3()) as f64;
-            assert!((sum - want).abs() <= 4.0 * sigma + 1e-5 * want, "{name}, frame {t}: Σ lum(c) = {sum}, power {want}, σ {sigma}");
+            for ch in 0..3 {
+                let mut ws: Vec<f64> = samples.iter().filter(|s| s.frame == t).map(|s| s.weight[ch] as f64).collect();
+                ws.resize(n as usize, 0.0);
+                let sum: f64 = ws.iter().sum();
+                let mean = sum / n as f64;
+                let var = ws.iter().map(|w| (w - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+                let sigma = (n as f64 * var).sqrt();
+                let want = power[ch];
+                assert!(
+                    (sum - want).abs() <= 4.0 * sigma + 1e-5 * want,
+                    "{name}, frame {t}, channel {ch}: Σ c = {sum}, power {want}, σ {sigma}"
+                );
+            }
         }
-        // Directions follow the sampler's own texel probabilities (chi-square, frame 0).
-        if let Some(p) = sampler.texel_probabilities(&dibl_ecs::envmap::EnvMap { width: w, height: h, texels: map.clone() }) {
+        // Directions follow the sampler's own texel probabilities (chi-square, frame 0). Every
+        // sampler must state them: one without a closed-form density needs its own test.
+        let p = sampler
+            .texel_probabilities(&dibl_ecs::envmap::EnvMap { width: w, height: h, texels: map.clone() })
+            .unwrap_or_else(|| panic!("{name}: no texel probabilities to test against"));
+        {
             let first: Vec<&Sample> = samples.iter().filter(|s| s.frame == 0).collect();
             let mut observed = vec![0.0; w * h];
             for s in &first {
@@ -138,13 +149,18 @@ fn every_sampler_keeps_its_contract() {
             let pv = chi2_p_value(stat, dof);
             assert!(pv > 1e-4, "{name}: chi-square {stat:.1} on {dof} dof, p = {pv:.2e}");
         }
-        // Thread independence: the same samples, bit for bit, on 1 and 2 threads (the preset's
-        // own budget), and the same in a second run.
+        // The preset's own budget: ids by the rule, and the same samples, bit for bit, on 1
+        // and 2 threads and in a second run.
         let small = text.replace(&to_ron(&sampler), &to_ron(&preset));
         let bits = |s: &[Sample]| format!("{s:?}");
         let one = on_threads(1, || samples_of(&preprocess(&small, &dir).0));
         let two = on_threads(2, || samples_of(&preprocess(&small, &dir).0));
         let again = samples_of(&preprocess(&small, &dir).0);
+        let own = preset.samples_per_frame();
+        assert!(
+            !one.is_empty() && one.iter().all(|s| s.id / own == s.frame && s.weight.is_finite()),
+            "{name}: ids or weights at N = {own}"
+        );
         assert_eq!(bits(&one), bits(&two), "{name}: samples depend on the thread count");
         assert_eq!(bits(&one), bits(&again), "{name}: samples differ between runs");
     }
@@ -160,11 +176,14 @@ fn every_clusterer_keeps_its_contract() {
         let text = format!(
             r#"Scene(name: "c", {SMALL_GEOMETRY}
                 environment: SunSky(width: 32, height: 16, frames: 6, sun_path: [(90.0, 20.0), (200.0, 50.0)]),
-                schedule: (seed: 5, sampler: Importance(samples: 48), clusterer: {}))"#,
+                schedule: (seed: 5, sampler: Importance(samples: 1536), clusterer: {}))"#,
             to_ron(&preset)
         );
         let (world, res, _) = play_frames(&text, &dir);
         let samples = samples_of(&world);
+        // More samples than two of k-means' fixed work chunks, so thread independence is
+        // tested across chunk boundaries.
+        assert!(samples.len() > 2 * dibl_ecs::systems::clustering::kmeans::CHUNK);
         let lights = lights_of(&world);
         let frames = res.frame_count;
         assert!(!lights.is_empty(), "{name}: no lights");
@@ -234,10 +253,10 @@ fn light_sources(shading: &ShadingConfig) -> Vec<Option<(&'static str, Clusterer
 fn every_shader_with_every_light_source_passes_the_white_furnace() {
     // Constant environment 1, albedo a = 0.5, a closed convex sphere: every surface pixel has
     // expected value a, and every background pixel shows exactly 1. The bound per
-    // combination: the mean over surface pixels within a · 1.5/√M of a, M the estimator's
-    // samples per pixel (lights alive per frame, or spp); that is 3σ of the mean of a
-    // cosine-weighted M-sample estimate (σ ≈ 1.3a/√M per pixel, less after averaging) and
-    // rejects every normalisation error (π, 2, 4π) by far.
+    // combination: the mean over surface pixels within min(a · 1.5/√M, a/5) of a, M the
+    // estimator's samples per pixel (lights alive per frame, or spp); a · 1.5/√M is 3σ of the
+    // mean of a cosine-weighted M-sample estimate (σ ≈ 1.3a/√M per pixel, less after
+    // averaging), and the cap a/5 rejects every normalisation error (π, 2, 4π) by far.
     let dir = temp_dir("contract-furnace");
     let a = 0.5;
     for (shader, shading) in ShadingConfig::presets() {
@@ -263,7 +282,7 @@ fn every_shader_with_every_light_source_passes_the_white_furnace() {
                     alive.iter().map(|&x| x as f64).sum::<f64>() / alive.len() as f64
                 }
             };
-            let bound = a * 1.5 / m.sqrt();
+            let bound = (a * 1.5 / m.sqrt()).min(a / 5.0);
             for (t, img) in frames.iter().enumerate() {
                 assert!(img.iter().all(|c| c.is_finite()), "{label}: non-finite pixel in frame {t}");
                 let mut lit = Vec::new();

@@ -1,4 +1,4 @@
-//! Importance sampling of lat-long maps (DESIGN §3, §5): goodness of fit against the
+//! Importance sampling of lat-long maps (docs/design.md §2): goodness of fit against the
 //! sampler's own pdf, normalisation, extreme dynamic range, black frames, pdf consistency.
 
 use crate::common::{chi2, chi2_p_value};

@@ -28,7 +28,7 @@ fn shade(world: &mut World, res: &mut Resources, shadows: bool) {
 
 #[test]
 fn white_furnace_sphere_reflects_its_albedo() {
-    // Constant environment 1, albedo 0.5, convex sphere: every lit pixel → 0.5 (DESIGN §5).
+    // Constant environment 1, albedo 0.5, convex sphere: every lit pixel → 0.5.
     let text = r#"Scene(name: "furnace",
         camera: (eye: (0.0, 0.0, 4.0), target: (0.0, 0.0, 0.0), fov_y: 40.0, width: 48, height: 48),
         geometry: [ Sphere(center: (0.0, 0.0, 0.0), radius: 1.0, albedo: (0.5, 0.5, 0.5), segments: 64) ],
@@ -111,7 +111,7 @@ fn slab_hit(o: Vec3A, d: Vec3A, lo: Vec3A, hi: Vec3A) -> bool {
 #[test]
 fn background_pixels_show_the_environment_in_their_direction() {
     // An asymmetric map with a distinct value per texel, no geometry. A camera looking along
-    // +X sees texel (W/4, H/2) at its centre pixel (DESIGN §3: u = atan2(x, −z)/2π).
+    // +X sees texel (W/4, H/2) at its centre pixel (docs/design.md §2: u = atan2(x, −z)/2π).
     let dir = temp_dir("background");
     let (w, h) = (16usize, 8usize);
     let texels: Vec<Vec3> = (0..w * h).map(|k| Vec3::new(k as f32, (k % w) as f32, (k / w) as f32)).collect();
@@ -189,9 +189,9 @@ fn beam_culling_of_shadow_bundles_changes_no_pixel() {
     if let EnvironmentConfig::SunSky { frames, .. } = &mut scene.environment {
         *frames = 2;
     }
-    // The frame count is resolved from the environment at parse time: keep it in step.
-    scene.frame_count = scene.environment.frame_count();
-    scene.run.frames = 0..scene.frame_count;
+    // Re-derive the frame count from the edited environment.
+    let env = scene.environment.clone();
+    scene.set_environment(env);
     let dir = temp_dir("beam");
     let (mut world, mut res) = world_for(scene, &dir);
     let sched = res.scene.schedule.clone();

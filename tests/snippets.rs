@@ -70,16 +70,17 @@ fn strip_comment(line: &str) -> &str {
 /// Check one `key: value` entry.
 fn check_entry(key: &str, value: &str) -> Result<(), String> {
     let v = value.trim().trim_end_matches(',');
-    let r = match key {
-        "sampler" => parse_ron::<SamplerConfig>(v).map(drop),
-        "clusterer" => parse_ron::<ClustererConfig>(v).map(drop),
-        "shading" => parse_ron::<ShadingConfig>(v).map(drop),
-        "environment" => parse_ron::<EnvironmentConfig>(v).map(drop),
-        "geometry" => parse_ron::<Vec<GeometryConfig>>(v).map(drop),
-        "schedule" => parse_ron::<ScheduleConfig>(v).map(drop),
-        other => return Err(format!("no rule for a snippet entry `{other}:`")),
-    };
-    r.map_err(|e| format!("`{key}: {v}`: {e}"))
+    let parse = |e: ron::error::SpannedError| format!("`{key}: {v}`: {e}");
+    let check = |r: Result<(), (String, String)>| r.map_err(|(field, m)| format!("`{key}: {v}`: {field}: {m}"));
+    match key {
+        "sampler" => check(parse_ron::<SamplerConfig>(v).map_err(parse)?.validate("sampler", 1)),
+        "clusterer" => check(parse_ron::<ClustererConfig>(v).map_err(parse)?.validate("clusterer")),
+        "shading" => check(parse_ron::<ShadingConfig>(v).map_err(parse)?.validate("shading")),
+        "environment" => parse_ron::<EnvironmentConfig>(v).map(drop).map_err(parse),
+        "geometry" => parse_ron::<Vec<GeometryConfig>>(v).map(drop).map_err(parse),
+        "schedule" => parse_ron::<ScheduleConfig>(v).map(drop).map_err(parse),
+        other => Err(format!("no rule for a snippet entry `{other}:`")),
+    }
 }
 
 /// Check one block.
@@ -90,7 +91,8 @@ fn check_block(text: &str) -> Result<(), String> {
         return dibl_ecs::scene::validate::validate(&f).map_err(|(field, m)| format!("{field}: {m}"));
     }
     if t.starts_with("LightFile(") {
-        return parse_ron::<LightFile>(text).map(drop).map_err(|e| e.to_string());
+        // As `load_lights` reads it: plain RON.
+        return ron::Options::default().from_str::<LightFile>(text).map(drop).map_err(|e| e.to_string());
     }
     // `key: value` entries; a value continues while its brackets are open.
     let mut entry = String::new();
@@ -144,5 +146,6 @@ fn a_broken_snippet_is_caught() {
     assert!(check_block("sampler: Importance(samples: 64, xii: Halton),\n").is_err());
     assert!(check_block("clusterer: KMean(k: 4),\n").is_err());
     assert!(check_block("unknown: 3,\n").is_err());
+    assert!(check_block("clusterer: FrameKMeans(k: 0),\n").is_err(), "values are validated too");
     assert!(check_block("shading: Tiles(tile_size: 16),   // a comment (with parentheses)\n").is_ok());
 }

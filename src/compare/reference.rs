@@ -7,7 +7,7 @@ use crate::envmap::source::pattern_path;
 use crate::io::write_bytes_atomic;
 use crate::resources::ReferenceCache;
 use crate::scene::{EnvironmentConfig, GeometryConfig};
-use crate::systems::shading::{ShadingConfig, PIXEL_FILTER};
+use crate::systems::shading::PIXEL_FILTER;
 use std::path::Path;
 
 /// Play the scene's reference schedule over every frame (frames from the cache where they
@@ -20,10 +20,11 @@ pub(super) fn reference_run(
     shown: &[u32],
 ) -> Result<(Arc<GroundTruth>, ReferenceSummary)> {
     let mut s = scene.clone().with_variant("reference")?;
-    let ShadingConfig::Reference(config) = s.schedule.shading else {
-        return Err(fail("the reference schedule's shading is not a Reference"));
-    };
-    let params = ReferenceParams { config, seed: s.schedule.seed };
+    let params = s
+        .schedule
+        .shading
+        .ground_truth_params(s.schedule.seed)
+        .ok_or_else(|| fail("the reference schedule's shading is not ground truth"))?;
     let key = cache_key(scene, &params)?;
     let dir = cache_root.join(format!("{:016x}", fnv1a(key.as_bytes())));
     create_dir(&dir)?;
@@ -32,7 +33,7 @@ pub(super) fn reference_run(
     s.run.scoring = Scoring::Record { previews: shown.to_vec() };
     s.output.formats.clear();
     if opts.progress {
-        eprintln!("compare: reference ({} spp, {} frames)", config.spp, scene.frame_count);
+        eprintln!("compare: reference ({} spp, {} frames)", params.config.spp, scene.frame_count);
     }
     let cache = ReferenceCache::new(dir.clone(), opts.no_cache);
     let played = app::play(

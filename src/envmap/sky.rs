@@ -56,6 +56,9 @@ const TWILIGHT_DEG: f64 = 6.0;
 const MIN_COS_THETA: f64 = 1e-4;
 
 /// Rec.709 / sRGB (D65) primaries: XYZ → linear RGB, and the luminance row of its inverse.
+/// `LUMA` is the sky model's own colour conversion at full precision, the exact inverse of
+/// `XYZ_TO_RGB`'s Y row; everything outside the model uses the rounded Rec. 709 weights of
+/// `color::LUMINANCE_WEIGHTS` (they differ by less than 10⁻⁴ relative).
 const XYZ_TO_RGB: [DVec3; 3] = [
     DVec3::new(3.2404542, -1.5371385, -0.4985314),
     DVec3::new(-0.9692660, 1.8760108, 0.0415560),

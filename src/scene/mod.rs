@@ -8,7 +8,7 @@
 pub mod file;
 pub mod validate;
 
-use crate::systems::shading::{Reference, ShadingConfig};
+use crate::systems::shading::ShadingConfig;
 use crate::{Error, Result};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -165,7 +165,7 @@ impl Scene {
         let mut schedules = vec![("default".to_string(), file.schedule.clone())];
         for (k, v) in file.variants.iter().enumerate() {
             if v.name == "reference" {
-                if v.schedule.shading.samples_per_pixel().is_none() {
+                if !v.schedule.shading.estimates_own_noise() {
                     return Err(Error::value(
                         path,
                         format!("variants[{k}].schedule.shading"),
@@ -177,8 +177,7 @@ impl Scene {
                 schedules.push((v.name.clone(), v.schedule.clone()));
             }
         }
-        let reference = reference
-            .unwrap_or_else(|| ScheduleConfig { shading: ShadingConfig::Reference(Reference::default()), ..file.schedule.clone() });
+        let reference = reference.unwrap_or_else(|| ScheduleConfig { shading: ShadingConfig::ground_truth(), ..file.schedule.clone() });
         Ok(Scene {
             path: path.to_path_buf(),
             assets,
@@ -201,12 +200,10 @@ impl Scene {
     pub fn resolve(self, o: &Overrides) -> Result<Scene> {
         let mut s = self;
         if let Some(spp) = o.reference_spp {
-            if !(1..=1 << 24).contains(&spp) {
-                return Err(Error::value(&s.path, "--reference-spp", format!("must be in [1, 2²⁴], got {spp}")));
-            }
-            // `Scene::parse` made sure the reference's shading is a `Reference`.
-            if let ShadingConfig::Reference(r) = &mut s.reference.shading {
-                r.spp = spp;
+            // `Scene::parse` made sure the reference's shader has a per-pixel budget.
+            if let Some(shading) = s.reference.shading.with_samples_per_pixel(spp) {
+                shading.validate("shading").map_err(|(_, m)| Error::value(&s.path, "--reference-spp", m))?;
+                s.reference.shading = shading;
             }
         }
         if let Some(v) = &o.variant {
@@ -245,6 +242,14 @@ impl Scene {
         };
         self.variant = name.to_string();
         Ok(self)
+    }
+
+    /// Replace the VEM, re-deriving what depends on it (the frame count; every frame is
+    /// rendered).
+    pub fn set_environment(&mut self, environment: EnvironmentConfig) {
+        self.frame_count = environment.frame_count();
+        self.run.frames = 0..self.frame_count;
+        self.environment = environment;
     }
 
     /// The scene's name.

@@ -13,8 +13,9 @@
 //! clusterer: FrameKMeans(k: 64),
 //! ```
 //!
-//! Light `j` of frame `t` has id `t · k + j`, `j` dense in the order of each cluster's
-//! smallest sample id. Frame `t`'s centres are seeded by (seed, t), so a frame's lights do not
+//! A light's id is the smallest id of its member samples: unique over the sequence (every
+//! sample is in one cluster) and in range for any `k`. Frame `t`'s centres are seeded by
+//! (seed, t), so a frame's lights do not
 //! depend on the other frames; frames run in parallel and the result does not depend on
 //! the thread count.
 
@@ -72,14 +73,16 @@ impl System for ClusterFrameKMeans {
             .par_iter()
             .map(|(t, samples)| {
                 let out = cluster_samples(samples, 1, &cfg, hash_key([self.seed, *t as u64, 0xf4a3e5, 0]))?;
+                // Dense cluster j's smallest member sample id.
+                let mut first = vec![u32::MAX; out.lights.len()];
+                for (s, &j) in samples.iter().zip(&out.ids) {
+                    first[j as usize] = first[j as usize].min(s.id);
+                }
                 let lights = out
                     .lights
                     .into_iter()
-                    .map(|l| MadeLight {
-                        light: Light { id: t * k + l.light.id, ..l.light },
-                        lifetime: Lifetime { start: *t, end: *t },
-                        track: None,
-                    })
+                    .zip(first)
+                    .map(|(l, id)| MadeLight { light: Light { id, ..l.light }, lifetime: Lifetime { start: *t, end: *t }, track: None })
                     .collect();
                 Ok((lights, out.result.iterations))
             })

@@ -78,7 +78,9 @@ impl ClustererConfig {
     /// True when a light's direction can change during its life. No clusterer moves its
     /// lights yet; shadow reuse relies on this being false.
     pub fn lights_move(&self) -> bool {
-        false
+        match self {
+            ClustererConfig::PerFrame | ClustererConfig::KMeans(_) | ClustererConfig::FrameKMeans(_) => false,
+        }
     }
 
     /// How the samples' energy is distributed over frames.
@@ -108,7 +110,7 @@ impl ClustererConfig {
                 }),
             ),
             ("kmeans-brute", ClustererConfig::KMeans(KMeans { accelerate: false, ..KMeans::paper(24) })),
-            ("frame-kmeans", ClustererConfig::FrameKMeans(FrameKMeans { k: 8 })),
+            ("frame-kmeans", ClustererConfig::FrameKMeans(FrameKMeans { k: 32 })),
         ]
     }
 

@@ -48,7 +48,10 @@ impl System for RecordReference {
     fn run(&mut self, _world: &mut World, res: &mut Resources) -> Result<()> {
         let t = res.frame;
         let fail = |m: &str| Error::System { system: "record_reference", message: m.into() };
-        let diff = res.half_diff.take().ok_or_else(|| fail("the shader gave no half-sample difference (it must be a Reference)"))?;
+        let diff = res
+            .half_diff
+            .take()
+            .ok_or_else(|| fail("the shader gave no half-sample difference (ground truth must estimate its own noise)"))?;
         let n = res.framebuffer.len();
         let mask: Option<Vec<bool>> = (t == res.frames.start).then(|| {
             res.gbuffer.as_ref().map(|g| g.pixels.iter().map(|h| matches!(h, PrimaryHit::Hit { .. })).collect()).unwrap_or(vec![false; n])

@@ -131,6 +131,7 @@ impl SamplerConfig {
             ("importance-stratified", SamplerConfig::Importance(d(64, XiPattern::Stratified, false))),
             ("importance-halton-crn", SamplerConfig::Importance(d(64, XiPattern::Halton, true))),
             ("uniform", SamplerConfig::Uniform(d(64, XiPattern::Independent, false))),
+            ("uniform-stratified", SamplerConfig::Uniform(d(64, XiPattern::Stratified, false))),
         ]
     }
 

@@ -9,13 +9,14 @@
 //! `ξ ∈ [0,1)²` maps to `z = 1 − 2ξ₀`, `φ = 2πξ₁` (equal-area, so stratified and Halton
 //! points stay well spread on the sphere); the pdf is `1/4π` and a sample gets the weight
 //! `c = L(ω,t) · 4π / N`. Directions where the map is black carry no light and are skipped
-//! (their ids stay unused). A baseline that shows what importance sampling buys: on a map
+//! (their ids stay unused), as are weights that overflow f32. A baseline that shows what importance sampling buys: on a map
 //! with a sun almost no sample finds it.
 
 use super::{sample_frames, xi_points, Draw};
 use crate::color::luminance;
 use crate::components::Sample;
 use crate::resources::Resources;
+use crate::rng::hash_key;
 use crate::schedule::{params_of, Role, System};
 use crate::Result;
 use glam::DVec3;
@@ -30,9 +31,9 @@ pub struct SampleUniform {
     pub seed: u64,
 }
 
-/// Stream offset so the uniform sampler's points differ from importance sampling's at the
-/// same seed.
-const SEED_TAG: u64 = 0x0_5f3e;
+/// Stream tag: the uniform sampler's points are keyed by (tag, seed), unrelated to
+/// importance sampling's at any seed.
+const TAG: u64 = 0x0_5f3e;
 
 impl System for SampleUniform {
     fn name(&self) -> &'static str {
@@ -51,7 +52,7 @@ impl System for SampleUniform {
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let p = self.params;
-        let seed = self.seed ^ SEED_TAG;
+        let seed = hash_key([TAG, self.seed, 0, 0]);
         sample_frames(world, res, self.name(), |map, t| {
             let key_t = if p.same_every_frame { 0 } else { t };
             let scale = 4.0 * PI / p.samples as f64;
@@ -64,17 +65,11 @@ impl System for SampleUniform {
                     let (s, c) = (2.0 * PI * b).sin_cos();
                     let dir = DVec3::new(r * c, z, r * s).normalize().as_vec3();
                     let l = map.lookup(dir);
-                    let lum = luminance(l);
-                    (lum > 0.0).then(|| Sample {
-                        id: t * p.samples + k,
-                        frame: t,
-                        dir,
-                        weight: (l.as_dvec3() * scale).as_vec3(),
-                        env_luminance: lum,
-                    })
+                    let (lum, weight) = (luminance(l), (l.as_dvec3() * scale).as_vec3());
+                    (lum > 0.0 && weight.is_finite()).then_some(Sample { id: t * p.samples + k, frame: t, dir, weight, env_luminance: lum })
                 })
                 .collect();
-            (samples.is_empty(), samples)
+            (map.texels.iter().all(|&c| luminance(c) <= 0.0), samples)
         });
         Ok(())
     }

@@ -42,6 +42,11 @@ fn frame_env(world: &hecs::World, t: u32, system: &'static str) -> Result<Arc<En
         .ok_or_else(|| Error::System { system, message: format!("no environment frame {t}") })
 }
 
+/// Serde default of the shaders' `true` flags.
+fn yes() -> bool {
+    true
+}
+
 /// Which shader runs per frame, with its parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -99,6 +104,38 @@ impl ShadingConfig {
         match self {
             ShadingConfig::Tiles(_) => None,
             ShadingConfig::Reference(p) => Some(p.spp),
+        }
+    }
+
+    /// The ground truth `compare` uses when a scene names none: `Reference(spp: 1024)`.
+    pub fn ground_truth() -> ShadingConfig {
+        ShadingConfig::Reference(Reference::default())
+    }
+
+    /// True when the shader estimates its own noise (a half-sample difference in
+    /// `res.half_diff`), as ground truth must.
+    pub fn estimates_own_noise(&self) -> bool {
+        match self {
+            ShadingConfig::Tiles(_) => false,
+            ShadingConfig::Reference(_) => true,
+        }
+    }
+
+    /// The same shader with `spp` samples per pixel, for shaders that have a per-pixel
+    /// budget (`None` otherwise).
+    pub fn with_samples_per_pixel(&self, spp: u32) -> Option<ShadingConfig> {
+        match self {
+            ShadingConfig::Tiles(_) => None,
+            ShadingConfig::Reference(p) => Some(ShadingConfig::Reference(Reference { spp, ..*p })),
+        }
+    }
+
+    /// What a ground-truth shader renders with, seed included: the reference cache's key
+    /// (`None` for shaders that are not ground truth).
+    pub fn ground_truth_params(&self, seed: u64) -> Option<ReferenceParams> {
+        match *self {
+            ShadingConfig::Tiles(_) => None,
+            ShadingConfig::Reference(config) => Some(ReferenceParams { config, seed }),
         }
     }
 

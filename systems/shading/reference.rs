@@ -68,18 +68,15 @@ pub struct Reference {
     pub mis: bool,
     /// The same random numbers in every frame (per pixel and sample index), so the
     /// reference's own noise largely cancels in temporal differences.
-    #[serde(default = "yes")]
+    #[serde(default = "super::yes")]
     pub same_every_frame: bool,
     /// Trace shadow rays.
-    #[serde(default = "yes")]
+    #[serde(default = "super::yes")]
     pub shadows: bool,
 }
 
 fn reference_spp() -> u32 {
     1024
-}
-fn yes() -> bool {
-    true
 }
 
 impl Default for Reference {

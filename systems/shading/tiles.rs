@@ -29,19 +29,16 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Tiles {
-    /// Tile side, pixels: the unit of parallel work and of ray coherence.
+    /// Tile side, pixels, in [1, 4096]: the unit of parallel work and of ray coherence.
     #[serde(default = "tile_size")]
     pub tile_size: u32,
     /// Trace shadow rays (off: every light is visible from every point).
-    #[serde(default = "yes")]
+    #[serde(default = "super::yes")]
     pub shadows: bool,
 }
 
 fn tile_size() -> u32 {
     16
-}
-fn yes() -> bool {
-    true
 }
 
 impl Default for Tiles {

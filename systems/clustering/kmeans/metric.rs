@@ -146,7 +146,7 @@ pub fn points(samples: &[Sample], frame_count: u32, norm: &LuminanceNorm) -> Res
             let len = dir.length();
             if !(len.is_finite() && len > 0.0) || !s.weight.is_finite() || !(s.env_luminance.is_finite() && s.env_luminance >= 0.0) {
                 return Err(Error::NonFinite {
-                    what: format!("cluster_kmeans: sample {} (dir {}, weight {}, luminance {})", s.id, s.dir, s.weight, s.env_luminance),
+                    what: format!("clustering: sample {} (dir {}, weight {}, luminance {})", s.id, s.dir, s.weight, s.env_luminance),
                 });
             }
             Ok(Point { dir: dir / len, lum: norm.coord(s.env_luminance as f64), time: s.frame as f64 / f })

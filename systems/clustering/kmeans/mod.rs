@@ -113,15 +113,15 @@ impl KMeans {
     pub const fn paper(k: u32) -> KMeans {
         KMeans {
             k,
-            alpha: 3.0,
-            beta: 3.0,
-            gamma: 1.0,
-            max_iterations: DEFAULT_MAX_ITERATIONS,
+            alpha: default_alpha(),
+            beta: default_beta(),
+            gamma: default_gamma(),
+            max_iterations: default_max_iterations(),
             seed: None,
             init: KMeansInit::Random,
             luminance: LuminanceScale::Linear,
             radiance: RadianceMode::SpanAverage,
-            accelerate: true,
+            accelerate: default_accelerate(),
         }
     }
 
@@ -174,23 +174,23 @@ pub enum RadianceMode {
     PerFrame,
 }
 
-fn default_alpha() -> f32 {
+const fn default_alpha() -> f32 {
     3.0
 }
-fn default_beta() -> f32 {
+const fn default_beta() -> f32 {
     3.0
 }
-fn default_gamma() -> f32 {
+const fn default_gamma() -> f32 {
     1.0
 }
 /// Default cap on assignment steps: k-means with this metric converges slowly on a moving
 /// sun (≈110 steps at 100 frames × 1024 samples, k = 512), and Hamerly steps are cheap.
 pub const DEFAULT_MAX_ITERATIONS: u32 = 300;
 
-fn default_max_iterations() -> u32 {
+const fn default_max_iterations() -> u32 {
     DEFAULT_MAX_ITERATIONS
 }
-fn default_accelerate() -> bool {
+const fn default_accelerate() -> bool {
     true
 }
 
