@@ -29,6 +29,14 @@ pub fn params_of(p: &impl Serialize) -> serde_json::Value {
     serde_json::to_value(p).unwrap_or(serde_json::Value::Null)
 }
 
+/// [`params_of`] with the seed the system resolved at build time added as `seed` (in
+/// place, where the parameters have their own optional `seed`).
+pub fn params_with_seed(p: &impl Serialize, seed: u64) -> serde_json::Value {
+    let mut v = params_of(p);
+    v["seed"] = seed.into();
+    v
+}
+
 /// What a system is for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]

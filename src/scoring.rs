@@ -89,7 +89,7 @@ impl ReferenceCache {
         write_exr(&mean_p, width, height, mean)?;
         write_exr(&diff_p, width, height, half_diff)?;
         let stats = serde_json::to_vec(&CachedStats { seconds, shadow_rays })
-            .map_err(|e| Error::System { system: "shade_reference", message: e.to_string() })?;
+            .map_err(|e| Error::System { system: "reference_cache", message: e.to_string() })?;
         write_bytes_atomic(&stats_p, &stats)?;
         self.log.push(ReferenceFrameLog { frame: t, seconds, shadow_rays, cached: false });
         Ok(())

@@ -23,7 +23,7 @@ use super::kmeans::{cluster_samples, spawn_lights, KMeans, MadeLight};
 use crate::components::{Lifetime, Light, Sample};
 use crate::resources::Resources;
 use crate::rng::hash_key;
-use crate::schedule::{params_of, Role, System};
+use crate::schedule::{params_with_seed, Role, System};
 use crate::Result;
 use hecs::World;
 use rayon::prelude::*;
@@ -56,9 +56,7 @@ impl System for ClusterFrameKMeans {
     }
 
     fn params(&self) -> serde_json::Value {
-        let mut p = params_of(&self.params);
-        p["seed"] = self.seed.into();
-        p
+        params_with_seed(&self.params, self.seed)
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {

@@ -17,7 +17,7 @@ use crate::color::luminance;
 use crate::components::Sample;
 use crate::resources::Resources;
 use crate::rng::hash_key;
-use crate::schedule::{params_of, Role, System};
+use crate::schedule::{params_with_seed, Role, System};
 use crate::Result;
 use glam::DVec3;
 use hecs::World;
@@ -45,9 +45,7 @@ impl System for SampleUniform {
     }
 
     fn params(&self) -> serde_json::Value {
-        let mut p = params_of(&self.params);
-        p["seed"] = self.seed.into();
-        p
+        params_with_seed(&self.params, self.seed)
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {

@@ -60,7 +60,7 @@ pub use metric::{angle_term, points, LuminanceNorm, Metric, Point, Terms};
 use crate::components::{Cluster, ClusterId, Lifetime, Light, RadianceTrack, Sample};
 use crate::resources::Resources;
 use crate::scene::validate::{count, non_negative, Invalid};
-use crate::schedule::{params_of, Role, System};
+use crate::schedule::{params_with_seed, Role, System};
 use crate::{Error, Result};
 use glam::DVec3;
 use hecs::{Entity, World};
@@ -299,8 +299,7 @@ pub fn report(out: &ClusteringOutput, params: &KMeans, seed: u64, seconds: f64) 
         StopReason::Cycle { first, period } => (Some(first), Some(period)),
         _ => (None, None),
     };
-    let mut report = params_of(params);
-    report["seed"] = seed.into();
+    let mut report = params_with_seed(params, seed);
     let results = serde_json::json!({
         "samples": n,
         "clusters": out.clusters.len(),
@@ -347,9 +346,7 @@ impl System for ClusterKMeans {
     }
 
     fn params(&self) -> serde_json::Value {
-        let mut p = params_of(&self.params);
-        p["seed"] = self.seed.into();
-        p
+        params_with_seed(&self.params, self.seed)
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
