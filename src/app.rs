@@ -1,6 +1,7 @@
 //! The entry points the CLI calls: `play` (render a scene), `plan` (print its schedule) and
 //! `vem` (write its environment frames), as library functions so tests call them too.
 
+use crate::budget::{self, Estimate};
 use crate::envmap::io::write_exr;
 use crate::envmap::source::load_frame;
 use crate::io::create_dir;
@@ -59,7 +60,7 @@ pub fn plan(scene: &Scene) -> String {
         frames.end,
         scene.frame_count,
         s.describe()
-    )
+    ) + &Estimate::of(scene).describe()
 }
 
 /// Render a scene: run its schedule and write its outputs.
@@ -73,6 +74,10 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
             "frames",
             format!("range {}..{} is empty or outside the VEM's 0..{}", frames.start, frames.end, scene.frame_count),
         ));
+    }
+    // Refused before anything is allocated or written.
+    if !scene.run.force {
+        budget::check(&scene, &Estimate::of(&scene))?;
     }
     create_dir(&out_dir)?;
     remove_stale_temp_files(&out_dir);

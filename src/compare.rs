@@ -217,8 +217,15 @@ fn fail(message: impl Into<String>) -> Error {
 /// The scene's overrides (`--reference-spp`) are already resolved into it.
 pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
     let out_dir = opts.out.clone().unwrap_or_else(|| app::default_out_dir(scene));
-    create_dir(&out_dir)?;
     let methods = method_names(scene, opts)?;
+    // Every run of the comparison is checked before any is started or any file written.
+    if !scene.run.force {
+        for name in std::iter::once("reference").chain(methods.iter().map(String::as_str)) {
+            let s = scene.clone().with_variant(name)?;
+            crate::budget::check(&s, &crate::budget::Estimate::of(&s))?;
+        }
+    }
+    create_dir(&out_dir)?;
     let frames = scene.frame_count;
     let shown = preview_frames(frames, opts.previews);
     let cache_root = opts.cache.clone().unwrap_or_else(|| out_dir.parent().unwrap_or(std::path::Path::new(".")).join(".reference-cache"));

@@ -55,6 +55,24 @@ pub enum Error {
         /// Where the value was found.
         what: String,
     },
+    /// A run whose estimated memory exceeds the limit, refused before it allocates.
+    #[error("{path}: field `{field}`: {message}")]
+    TooBig {
+        /// The scene file.
+        path: PathBuf,
+        /// The field that drives the dominant term.
+        field: String,
+        /// The estimate and the limit.
+        message: String,
+    },
+    /// An allocation the estimate did not foresee failed.
+    #[error("out of memory allocating {bytes} bytes for {what}")]
+    OutOfMemory {
+        /// Bytes asked for.
+        bytes: u64,
+        /// What they were for.
+        what: String,
+    },
     /// A system failed for a reason of its own.
     #[error("system `{system}`: {message}")]
     System {

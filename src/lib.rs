@@ -24,6 +24,7 @@
 #[allow(unsafe_code)]
 pub mod accel;
 pub mod app;
+pub mod budget;
 pub mod camera;
 pub mod color;
 pub mod compare;

@@ -38,6 +38,9 @@ enum Command {
         /// Print the schedule and exit without rendering.
         #[arg(long)]
         plan: bool,
+        /// Run even when the memory estimate exceeds `input.max_memory`.
+        #[arg(long)]
+        force: bool,
     },
     /// Print the schedule a scene runs, with every system's parameters.
     Plan {
@@ -82,6 +85,9 @@ enum Command {
         /// Also write each method's frames into <out>/<variant>/frames/.
         #[arg(long)]
         write_frames: bool,
+        /// Run even when the memory estimate exceeds `input.max_memory`.
+        #[arg(long)]
+        force: bool,
     },
     /// Write the scene's video environment map frames as EXR files.
     Vem {
@@ -111,12 +117,13 @@ fn load(scene: Option<&Path>, overrides: &Overrides) -> Result<Scene> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Play { scene, out, variant, frames, lights, no_reuse, plan } => {
-            let s = load(scene.as_deref(), &Overrides { variant, frames, lights, no_reuse, reference_spp: None })?;
+        Command::Play { scene, out, variant, frames, lights, no_reuse, plan, force } => {
+            let s = load(scene.as_deref(), &Overrides { variant, frames, lights, no_reuse, reference_spp: None, force })?;
             if plan {
                 print!("{}", app::plan(&s));
                 return Ok(());
             }
+            print!("{}", dibl_ecs::budget::Estimate::of(&s).describe());
             let name = s.path.display().to_string();
             let played =
                 app::play(s, &PlayOptions { out, progress: true, ..Default::default() }).with_context(|| format!("playing {name}"))?;
@@ -124,10 +131,10 @@ fn run(cli: Cli) -> Result<()> {
             println!("frames: {}", played.out_dir.join("frames").display());
         }
         Command::Plan { scene, variant, frames, lights, no_reuse } => {
-            print!("{}", app::plan(&load(scene.as_deref(), &Overrides { variant, frames, lights, no_reuse, reference_spp: None })?))
+            print!("{}", app::plan(&load(scene.as_deref(), &Overrides { variant, frames, lights, no_reuse, ..Default::default() })?))
         }
-        Command::Compare { scene, out, cache, no_cache, reference_spp, variants, previews, write_frames } => {
-            let s = load(scene.as_deref(), &Overrides { reference_spp, ..Default::default() })?;
+        Command::Compare { scene, out, cache, no_cache, reference_spp, variants, previews, write_frames, force } => {
+            let s = load(scene.as_deref(), &Overrides { reference_spp, force, ..Default::default() })?;
             let opts = dibl_ecs::compare::CompareOptions { out, cache, no_cache, variants, previews, progress: true, write_frames };
             let r = dibl_ecs::compare::compare(&s, &opts)?;
             print!("{}", dibl_ecs::compare::summary(&r));
@@ -143,11 +150,19 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let code = match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)
         }
+    };
+    // A test hook: the peak resident memory of this process, as the tests that check that
+    // refused runs allocate nothing read it.
+    if std::env::var_os("DIBL_PRINT_PEAK_MEMORY").is_some() {
+        let hwm =
+            std::fs::read_to_string("/proc/self/status").ok().and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).map(str::to_string));
+        eprintln!("peak memory: {}", hwm.unwrap_or_default());
     }
+    code
 }

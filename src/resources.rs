@@ -73,7 +73,8 @@ impl Resources {
             gbuffer: None,
             visibility: None,
             active: ActiveLights::default(),
-            framebuffer: vec![Vec3::ZERO; camera.pixel_count()],
+            // Allocated (fallibly) by the shader that first fills it.
+            framebuffer: Vec::new(),
             previews: Vec::new(),
             stats: Stats::default(),
             timings: Timings::default(),

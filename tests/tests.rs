@@ -5,6 +5,7 @@ mod common;
 
 mod activation;
 mod bad_input;
+mod budget;
 mod clustering;
 mod compare;
 mod contracts;

@@ -322,6 +322,10 @@ pub struct InputConfig {
     /// Policy for negative, NaN and infinite texels.
     #[serde(default)]
     pub invalid_texels: InvalidTexels,
+    /// Largest estimated peak memory of a run, bytes; `None`: 40% of the machine's physical
+    /// memory. A run estimated above it is refused before it allocates (`--force` runs it).
+    #[serde(default)]
+    pub max_memory: Option<u64>,
 }
 
 fn max_texels() -> u64 {
@@ -330,7 +334,7 @@ fn max_texels() -> u64 {
 
 impl Default for InputConfig {
     fn default() -> Self {
-        InputConfig { max_texels: max_texels(), invalid_texels: InvalidTexels::Error }
+        InputConfig { max_texels: max_texels(), invalid_texels: InvalidTexels::Error, max_memory: None }
     }
 }
 

@@ -108,6 +108,8 @@ pub struct RunSettings {
     pub reuse_visibility: bool,
     /// Whether frames are scored in memory as they are rendered (`compare`).
     pub scoring: Scoring,
+    /// Run even when the memory estimate exceeds `input.max_memory` (`--force`).
+    pub force: bool,
 }
 
 /// How a run's frames are scored (by the metrics family), set by `compare`.
@@ -141,6 +143,8 @@ pub struct Overrides {
     pub no_reuse: bool,
     /// `--reference-spp N`: the reference's samples per pixel.
     pub reference_spp: Option<u32>,
+    /// `--force`: run even when the memory estimate exceeds the limit.
+    pub force: bool,
 }
 
 impl Scene {
@@ -192,7 +196,7 @@ impl Scene {
             schedule: file.schedule,
             schedules,
             reference,
-            run: RunSettings { frames: 0..frame_count, lights: None, reuse_visibility: true, scoring: Scoring::None },
+            run: RunSettings { frames: 0..frame_count, lights: None, reuse_visibility: true, scoring: Scoring::None, force: false },
         })
     }
 
@@ -226,6 +230,7 @@ impl Scene {
             s.run.lights = Some(l.clone());
         }
         s.run.reuse_visibility = !o.no_reuse;
+        s.run.force = o.force;
         Ok(s)
     }
 

@@ -31,10 +31,9 @@ impl System for TracePrimary {
         let accel = res.accel.as_ref();
         let (w, h) = (cam.width as usize, cam.height as usize);
         let eye = Vec3A::from(cam.eye);
-        let pixels: Vec<PrimaryHit> = (0..w * h)
-            .into_par_iter()
-            .with_min_len(256)
-            .map(|k| {
+        let mut pixels = crate::budget::try_vec(w * h, PrimaryHit::Miss { dir: Vec3::Z }, "the G-buffer")?;
+        let hit_of = |k: usize| -> PrimaryHit {
+            {
                 let dir = cam.ray_dir((k % w) as f32 + 0.5, (k / w) as f32 + 0.5);
                 let Some((accel, hit)) = accel.and_then(|a| a.intersect(eye, dir.into()).map(|h| (a, h))) else {
                     return PrimaryHit::Miss { dir };
@@ -68,8 +67,9 @@ impl System for TracePrimary {
                 let off = accel.offset_scale(p);
                 let origin = p + off * (ng - d);
                 PrimaryHit::Hit { origin, normal, brdf: accel.albedo[hit.triangle] * FRAC_1_PI }
-            })
-            .collect();
+            }
+        };
+        pixels.par_iter_mut().enumerate().with_min_len(256).for_each(|(k, px)| *px = hit_of(k));
         let hits = pixels.iter().filter(|p| matches!(p, PrimaryHit::Hit { .. })).count();
         res.stats.primary_rays = if accel.is_some() { (w * h) as u64 } else { 0 };
         res.gbuffer = Some(GBuffer { pixels, hits });

@@ -72,6 +72,9 @@ impl System for ShadeTiles {
         let gbuffer =
             res.gbuffer.as_ref().ok_or_else(|| Error::System { system: "shade_tiles", message: "trace_primary did not run".into() })?;
         let Tiles { tile_size, shadows } = self.params;
+        if res.framebuffer.len() != gbuffer.pixels.len() {
+            res.framebuffer = crate::budget::try_vec(gbuffer.pixels.len(), Vec3::ZERO, "the framebuffer")?;
+        }
         let accel = if shadows { res.accel.as_ref() } else { None };
         let (w, h) = (res.camera.width as usize, res.camera.height as usize);
         let vis = if shadows { res.visibility.as_ref() } else { None };

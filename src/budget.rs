@@ -1,0 +1,198 @@
+//! What a run will cost before it pays: an estimate of its peak memory by its main terms,
+//! the limit it is held to (`input.max_memory`), and fallible allocation for the large
+//! buffers, so that running out of memory is an error like any other, never an abort.
+
+use crate::components::{Lifetime, Light, Sample};
+use crate::resources::PrimaryHit;
+use crate::scene::{EnvironmentConfig, Format, Scene};
+use crate::{Error, Result};
+use glam::Vec3;
+use std::mem::size_of;
+
+/// The default limit as a fraction of the machine's physical memory: leaves room for the
+/// operating system, other programs and what the estimate does not count (the BVH, the
+/// binary, allocator slack).
+pub const DEFAULT_MEMORY_FRACTION: f64 = 0.4;
+
+/// Bytes per sample of a clusterer that holds every sample's working state at once (the
+/// k-means points, bounds, assignments and a sorted copy of the samples), measured on the
+/// paper-sized sun-sky run (≈ 224 bytes per sample in all, sample and light included).
+pub const CLUSTERING_BYTES_PER_SAMPLE: u64 = 160;
+
+/// One term of the estimate.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Term {
+    /// What is held.
+    pub what: String,
+    /// Bytes.
+    pub bytes: u64,
+    /// The scene field that drives it.
+    pub field: &'static str,
+}
+
+/// A run's estimated peak memory, by term.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Estimate {
+    /// The terms, largest first.
+    pub terms: Vec<Term>,
+}
+
+impl Estimate {
+    /// The estimate for `scene` as it will run (its schedule, frames and formats). Terms
+    /// not counted: the BVH and meshes (≈ 100 bytes per triangle), the process itself.
+    pub fn of(scene: &Scene) -> Estimate {
+        let (w, h) = (scene.camera.width as u64, scene.camera.height as u64);
+        let pixels = w * h;
+        let rendered = (scene.run.frames.end - scene.run.frames.start) as u64;
+        let geometry = !scene.geometry.is_empty();
+        let lights = geometry && scene.schedule.shading.uses_lights();
+        let sampled = lights && scene.run.lights.is_none();
+        let mut terms = vec![
+            Term {
+                what: format!("framebuffer ({w}×{h} RGB f32)"), bytes: pixels * size_of::<Vec3>() as u64, field: "camera.width/height"
+            },
+            Term {
+                what: format!("G-buffer ({w}×{h} primary hits)"),
+                bytes: pixels * size_of::<PrimaryHit>() as u64,
+                field: "camera.width/height",
+            },
+        ];
+        if scene.output.formats.contains(&Format::Gif) {
+            terms.push(Term {
+                what: format!("GIF previews ({rendered} frames of {w}×{h} RGBA)"),
+                bytes: rendered * pixels * 4,
+                field: "camera.width/height",
+            });
+        }
+        let held = if sampled { scene.frame_count as u64 } else { rendered };
+        if let Some(texels) = texels(&scene.environment) {
+            terms.push(Term {
+                what: format!("VEM frames held ({held} of {texels} texels)"),
+                bytes: held * texels * size_of::<Vec3>() as u64,
+                field: "environment",
+            });
+        }
+        if sampled {
+            let n = scene.frame_count as u64 * scene.schedule.sampler.samples_per_frame() as u64;
+            let light = (size_of::<Light>() + size_of::<Lifetime>()) as u64;
+            let per = size_of::<Sample>() as u64
+                + light
+                + if scene.schedule.clusterer.lights_persist() { CLUSTERING_BYTES_PER_SAMPLE } else { 0 };
+            terms.push(Term {
+                what: format!("samples and lights ({n} samples, {per} bytes each)"),
+                bytes: n * per,
+                field: "schedule.sampler.samples",
+            });
+        }
+        terms.sort_by(|a, b| b.bytes.cmp(&a.bytes));
+        Estimate { terms }
+    }
+
+    /// The sum of the terms, bytes.
+    pub fn total(&self) -> u64 {
+        self.terms.iter().map(|t| t.bytes).sum()
+    }
+
+    /// One line per term, largest first, and the total.
+    pub fn describe(&self) -> String {
+        let mut s = String::from("estimated peak memory:\n");
+        for t in &self.terms {
+            s.push_str(&format!("  {:>10}  {} ({})\n", bytes(t.bytes), t.what, t.field));
+        }
+        s.push_str(&format!("  {:>10}  total (BVH and process not counted)\n", bytes(self.total())));
+        s
+    }
+}
+
+/// Texels of one environment frame, where the scene says it without reading a file.
+fn texels(env: &EnvironmentConfig) -> Option<u64> {
+    match env {
+        EnvironmentConfig::SunSky { width, height, .. } | EnvironmentConfig::Constant { width, height, .. } => {
+            Some(*width as u64 * *height as u64)
+        }
+        EnvironmentConfig::Sequence { .. } | EnvironmentConfig::Static { .. } | EnvironmentConfig::Rotating { .. } => None,
+    }
+}
+
+/// Bytes as a short human number (`12.9 GiB`).
+pub fn bytes(n: u64) -> String {
+    let units = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut x = n as f64;
+    let mut u = 0;
+    while x >= 1024.0 && u + 1 < units.len() {
+        x /= 1024.0;
+        u += 1;
+    }
+    if u == 0 {
+        format!("{n} B")
+    } else {
+        format!("{x:.1} {}", units[u])
+    }
+}
+
+/// Physical memory of the machine, bytes (`MemTotal`), where the OS tells it.
+pub fn physical_memory() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let kb: u64 = s.lines().find(|l| l.starts_with("MemTotal:"))?.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// The limit a scene's runs are held to: `input.max_memory`, else
+/// [`DEFAULT_MEMORY_FRACTION`] of the physical memory (`None`: unknown, no limit).
+pub fn limit(scene: &Scene) -> Option<u64> {
+    scene.input.max_memory.or_else(|| physical_memory().map(|m| (m as f64 * DEFAULT_MEMORY_FRACTION) as u64))
+}
+
+/// Refuse a run whose estimate exceeds the limit, naming its dominant term and field.
+pub fn check(scene: &Scene, estimate: &Estimate) -> Result<()> {
+    let Some(limit) = limit(scene) else { return Ok(()) };
+    if estimate.total() <= limit {
+        return Ok(());
+    }
+    let top = &estimate.terms[0];
+    Err(Error::TooBig {
+        path: scene.path.clone(),
+        field: top.field.to_string(),
+        message: format!(
+            "the run needs ≈ {} (its largest term: {} for {}), over the limit of {}; lower {}, or raise `input.max_memory`, or pass --force",
+            bytes(estimate.total()),
+            bytes(top.bytes),
+            top.what,
+            bytes(limit),
+            top.field
+        ),
+    })
+}
+
+/// A vector of `n` copies of `value`, or [`Error::OutOfMemory`] naming `what` when the
+/// allocation fails. The environment variable `DIBL_ALLOC_LIMIT` (bytes) makes larger
+/// allocations fail, to test the error path.
+pub fn try_vec<T: Clone>(n: usize, value: T, what: &str) -> Result<Vec<T>> {
+    let need = (n as u64).saturating_mul(size_of::<T>() as u64);
+    let oom = || Error::OutOfMemory { bytes: need, what: what.to_string() };
+    if std::env::var("DIBL_ALLOC_LIMIT").ok().and_then(|s| s.parse::<u64>().ok()).is_some_and(|limit| need > limit) {
+        return Err(oom());
+    }
+    let mut v = Vec::new();
+    v.try_reserve_exact(n).map_err(|_| oom())?;
+    v.resize(n, value);
+    Ok(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bytes_print_short() {
+        assert_eq!(bytes(512), "512 B");
+        assert_eq!(bytes(3 << 20), "3.0 MiB");
+        assert_eq!(bytes(51_539_607_552), "48.0 GiB");
+    }
+
+    #[test]
+    fn an_impossible_allocation_is_an_error() {
+        let e = try_vec(usize::MAX / 8, 0u64, "test buffer").unwrap_err();
+        assert!(e.to_string().contains("out of memory allocating") && e.to_string().contains("test buffer"), "{e}");
+    }
+}

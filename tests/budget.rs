@@ -1,0 +1,97 @@
+//! Knowing the cost before paying it: runs whose estimated memory exceeds the limit are
+//! refused with exit 2 before they allocate or write anything, naming the field that drives
+//! the cost; an allocation that fails anyway is an error, never an abort.
+
+use crate::common::temp_dir;
+use std::path::Path;
+use std::process::{Command, Output};
+
+const SCENE: &str = r#"Scene(
+    name: "budget",
+    camera: (eye: (0.0, 1.0, 4.0), target: (0.0, 0.5, 0.0), fov_y: 40.0, width: WIDTH, height: WIDTH),
+    geometry: [ Box(min: (-0.5, 0.0, -0.5), max: (0.5, 1.0, 0.5), albedo: (0.5, 0.5, 0.5)) ],
+    environment: SunSky(width: 64, height: 32, frames: 48, sun_path: [(90.0, 20.0), (200.0, 50.0)]),
+    output: (formats: [Exr]),
+    input: (max_memory: LIMIT),
+    schedule: (seed: 1, sampler: Importance(samples: SAMPLES), clusterer: KMeans(k: 64)),
+)"#;
+
+fn write_scene(dir: &Path, width: u32, samples: u32, limit: &str) -> std::path::PathBuf {
+    let text = SCENE.replace("WIDTH", &width.to_string()).replace("SAMPLES", &samples.to_string()).replace("LIMIT", limit);
+    let path = dir.join("scene.ron");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Run `dibl-ecs` with `args` (and `env`), asking it to report its peak resident memory.
+fn run(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_dibl-ecs"));
+    c.args(args).env("DIBL_PRINT_PEAK_MEMORY", "1");
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().unwrap()
+}
+
+/// The child's peak resident memory in bytes, from its own report.
+fn peak(out: &Output) -> u64 {
+    let err = String::from_utf8_lossy(&out.stderr);
+    let line = err.lines().find(|l| l.starts_with("peak memory:")).unwrap_or_else(|| panic!("no peak report in {err}"));
+    line.split_whitespace().nth(3).and_then(|kb| kb.parse::<u64>().ok()).expect("VmHWM in kB") * 1024
+}
+
+#[test]
+fn a_huge_image_is_refused_before_it_allocates() {
+    // 32768² is inside the documented range of camera sizes; its buffers need > 60 GiB.
+    let dir = temp_dir("budget-image");
+    let scene = write_scene(&dir, 32768, 64, "Some(16000000000)");
+    let out_dir = dir.join("out");
+    let out = run(&["play", scene.to_str().unwrap(), "--out", out_dir.to_str().unwrap()], &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("camera.width/height") && err.contains("G-buffer") && err.contains("--force"), "{err}");
+    assert!(peak(&out) < 100 << 20, "a refused run held {} bytes", peak(&out));
+    assert!(!out_dir.exists(), "a refused run created its output folder");
+    // `plan` shows the same estimate without refusing.
+    let plan = run(&["plan", scene.to_str().unwrap()], &[]);
+    let text = String::from_utf8_lossy(&plan.stdout);
+    assert_eq!(plan.status.code(), Some(0));
+    assert!(text.contains("estimated peak memory") && text.contains("48.0 GiB  G-buffer"), "{text}");
+}
+
+#[test]
+fn a_huge_sample_count_is_refused_naming_the_sampler() {
+    // 48 frames × 2²⁰ samples clustered together: ≈ 11 GiB of samples and k-means state.
+    let dir = temp_dir("budget-samples");
+    let scene = write_scene(&dir, 16, 1 << 20, "Some(4000000000)");
+    let out_dir = dir.join("out");
+    let compare_dir = dir.join("compare");
+    for args in [
+        vec!["play", scene.to_str().unwrap(), "--out", out_dir.to_str().unwrap()],
+        vec!["compare", scene.to_str().unwrap(), "--out", compare_dir.to_str().unwrap()],
+    ] {
+        let out = run(&args, &[]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("schedule.sampler.samples") && err.contains("samples and lights"), "{args:?}: {err}");
+        assert!(peak(&out) < 100 << 20, "{args:?}: a refused run held {} bytes", peak(&out));
+    }
+    assert!(!out_dir.exists() && !compare_dir.exists(), "a refused run created its output folder");
+}
+
+#[test]
+fn a_failed_allocation_is_an_error_not_an_abort() {
+    // `--force` past the estimate, and an allocation limit (a test hook) below the G-buffer's
+    // 96 × 96 × 48 bytes: the error path, exit 2, no frame written.
+    let dir = temp_dir("budget-alloc");
+    let scene = write_scene(&dir, 96, 16, "None");
+    let out_dir = dir.join("out");
+    let out = run(&["play", scene.to_str().unwrap(), "--out", out_dir.to_str().unwrap(), "--force"], &[("DIBL_ALLOC_LIMIT", "100000")]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("out of memory allocating") && err.contains("G-buffer"), "{err}");
+    assert!(!out_dir.join("frames").exists(), "frames were written after a failed allocation");
+    // Without the hook the same run succeeds.
+    let ok = run(&["play", scene.to_str().unwrap(), "--out", out_dir.to_str().unwrap()], &[]);
+    assert_eq!(ok.status.code(), Some(0), "{}", String::from_utf8_lossy(&ok.stderr));
+}
