@@ -91,6 +91,8 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
     let bar = frames_bar(opts.progress, frames.end - frames.start, "preprocess");
     if let Some(b) = &bar {
         b.enable_steady_tick(std::time::Duration::from_millis(250));
+        let b = b.clone();
+        res.progress = Some(Arc::new(move |line: &str| b.set_message(line.to_string())));
     }
     // Long preprocess systems (clustering a thousand frames) show which one is running.
     schedule.run_preprocess_with(&mut world, &mut res, |name| {

@@ -57,7 +57,12 @@ pub struct Resources {
     pub scores: Vec<FrameScore>,
     /// `(frame, linear RGB)` of the rendered preview frames (`measure`).
     pub score_previews: Vec<(u32, Vec<Vec3>)>,
+    /// Where long systems report what they are doing (a progress line), when someone shows it.
+    pub progress: Option<Progress>,
 }
+
+/// A progress sink: takes one short line at a time (the latest replaces the previous).
+pub type Progress = Arc<dyn Fn(&str) + Send + Sync>;
 
 impl Resources {
     /// Resources for `scene`, writing to `out_dir`, rendering the scene's frames.
@@ -85,6 +90,7 @@ impl Resources {
             truth: None,
             scores: Vec::new(),
             score_previews: Vec::new(),
+            progress: None,
             scene,
         }
     }

@@ -95,3 +95,30 @@ fn a_failed_allocation_is_an_error_not_an_abort() {
     let ok = run(&["play", scene.to_str().unwrap(), "--out", out_dir.to_str().unwrap()], &[]);
     assert_eq!(ok.status.code(), Some(0), "{}", String::from_utf8_lossy(&ok.stderr));
 }
+
+#[test]
+fn long_preprocessing_reports_its_progress() {
+    // Every frame sampled and every k-means iteration, with the samples still moving, reach
+    // the progress sink as they happen (the frames bar shows the latest line).
+    use dibl_ecs::systems::build_schedule;
+    use std::sync::{Arc, Mutex};
+    let dir = temp_dir("budget-progress");
+    let scene = dibl_ecs::scene::Scene::load(&write_scene(&dir, 16, 256, "None")).unwrap();
+    let mut schedule = build_schedule(&scene);
+    std::fs::create_dir_all(dir.join("out")).unwrap();
+    let (mut world, mut res) = crate::common::world_for(scene, &dir.join("out"));
+    let lines = Arc::new(Mutex::new(Vec::<String>::new()));
+    let sink = lines.clone();
+    res.progress = Some(Arc::new(move |l: &str| sink.lock().unwrap().push(l.to_string())));
+    schedule.run_preprocess(&mut world, &mut res).unwrap();
+    let lines = lines.lock().unwrap();
+    let sampled = lines.iter().filter(|l| l.starts_with("sample_importance: frame ")).count();
+    assert_eq!(sampled, 48, "one line per sampled frame");
+    let report = &res.reports["cluster_kmeans"];
+    let changes: Vec<u64> = report["changes"].as_array().unwrap().iter().map(|c| c.as_u64().unwrap()).collect();
+    let iterations: Vec<&String> = lines.iter().filter(|l| l.starts_with("k-means iteration ")).collect();
+    assert_eq!(iterations.len(), changes.len(), "one line per iteration");
+    for (k, (line, moved)) in iterations.iter().zip(&changes).enumerate() {
+        assert_eq!(**line, format!("k-means iteration {}: {moved} of {} samples moved", k + 1, 48 * 256));
+    }
+}

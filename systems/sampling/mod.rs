@@ -155,7 +155,20 @@ pub(crate) fn sample_frames(
 ) {
     let mut frames: Vec<(u32, Arc<EnvMap>)> = world.query::<&EnvFrame>().iter().map(|f| (f.index, f.map.clone())).collect();
     frames.sort_by_key(|f| f.0);
-    let drawn: Vec<(bool, Vec<Sample>)> = frames.par_iter().map(|(t, map)| draw(map, *t)).collect();
+    let done = std::sync::atomic::AtomicU32::new(0);
+    let total = frames.len();
+    let progress = res.progress.clone();
+    let drawn: Vec<(bool, Vec<Sample>)> = frames
+        .par_iter()
+        .map(|(t, map)| {
+            let out = draw(map, *t);
+            let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if let Some(p) = &progress {
+                p(&format!("{system}: frame {k} of {total}"));
+            }
+            out
+        })
+        .collect();
     let mut black = 0u32;
     for (is_black, samples) in drawn {
         black += is_black as u32;

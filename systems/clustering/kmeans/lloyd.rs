@@ -253,6 +253,12 @@ fn distance_sum(points: &[Point], slots: &[Slot], centroids: &[Point], metric: &
 /// with `seed`. With `k ≥ n` each point is its own cluster (no iteration; `stop` is
 /// [`StopReason::Trivial`]).
 pub fn kmeans(points: &[Point], cfg: &KMeans, seed: u64) -> KMeansResult {
+    kmeans_with_progress(points, cfg, seed, &|_, _| {})
+}
+
+/// [`kmeans`], calling `progress(iteration, points that changed cluster)` after every
+/// assignment step (for a long run's progress line).
+pub fn kmeans_with_progress(points: &[Point], cfg: &KMeans, seed: u64, progress: &(dyn Fn(u32, u64) + Sync)) -> KMeansResult {
     let metric = &cfg.metric();
     let (n, k) = (points.len(), cfg.k.max(1) as usize);
     let mut result = KMeansResult {
@@ -314,6 +320,7 @@ pub fn kmeans(points: &[Point], cfg: &KMeans, seed: u64) -> KMeansResult {
             .map(|(c, p)| c.iter().zip(p).filter(|(c, p)| c != p).count() as u64)
             .sum();
         result.changes.push(changes);
+        progress(it, changes);
         result.iterations = it;
         if changes == 0 {
             result.stop = StopReason::Converged;

@@ -54,7 +54,7 @@ mod init;
 mod lloyd;
 mod metric;
 
-pub use lloyd::{fingerprint, kmeans, CycleDetector, KMeansResult, StopReason, DEGENERATE_MEAN, MARGIN};
+pub use lloyd::{fingerprint, kmeans, kmeans_with_progress, CycleDetector, KMeansResult, StopReason, DEGENERATE_MEAN, MARGIN};
 pub use metric::{angle_term, points, LuminanceNorm, Metric, Point, Terms};
 
 use crate::components::{Cluster, ClusterId, Lifetime, Light, RadianceTrack, Sample};
@@ -226,13 +226,25 @@ pub struct ClusteringOutput {
 /// centres drawn with `seed`. `frame_count` is F; a sample from a later frame raises it to
 /// `max frame + 1` so `T` stays in [0, 1).
 pub fn cluster_samples(samples: &[Sample], frame_count: u32, params: &KMeans, seed: u64) -> Result<ClusteringOutput> {
+    cluster_samples_with_progress(samples, frame_count, params, seed, &|_, _| {})
+}
+
+/// [`cluster_samples`], calling `progress(iteration, samples that changed cluster)` after
+/// every assignment step.
+pub fn cluster_samples_with_progress(
+    samples: &[Sample],
+    frame_count: u32,
+    params: &KMeans,
+    seed: u64,
+    progress: &(dyn Fn(u32, u64) + Sync),
+) -> Result<ClusteringOutput> {
     let mut order: Vec<usize> = (0..samples.len()).collect();
     order.sort_by_key(|&i| samples[i].id);
     let sorted: Vec<Sample> = order.iter().map(|&i| samples[i]).collect();
     let frames = sorted.iter().map(|s| s.frame.saturating_add(1)).max().unwrap_or(1).max(frame_count).max(1);
     let norm = LuminanceNorm::new(&sorted, params.luminance);
     let pts = points(&sorted, frames, &norm)?;
-    let result = kmeans(&pts, params, seed);
+    let result = kmeans_with_progress(&pts, params, seed, progress);
 
     // Dense ids in order of first member: samples are in id order, so the first sample seen
     // of a cluster is its smallest id.
@@ -352,7 +364,13 @@ impl System for ClusterKMeans {
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let t0 = Instant::now();
         let (entities, samples): (Vec<Entity>, Vec<Sample>) = world.query::<(Entity, &Sample)>().iter().map(|(e, s)| (e, *s)).unzip();
-        let out = cluster_samples(&samples, res.frame_count, &self.params, self.seed)?;
+        let n = samples.len();
+        let progress = res.progress.clone();
+        let out = cluster_samples_with_progress(&samples, res.frame_count, &self.params, self.seed, &|it, moved| {
+            if let Some(p) = &progress {
+                p(&format!("k-means iteration {it}: {moved} of {n} samples moved"));
+            }
+        })?;
         for (&e, &id) in entities.iter().zip(&out.ids) {
             world.insert_one(e, ClusterId(id)).map_err(|err| Error::System { system: "cluster_kmeans", message: err.to_string() })?;
         }
