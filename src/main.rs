@@ -135,6 +135,14 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Compare { scene, out, cache, no_cache, reference_spp, variants, previews, write_frames, force } => {
             let s = load(scene.as_deref(), &Overrides { reference_spp, force, ..Default::default() })?;
+            // The largest of the comparison's runs (each is checked against the limit).
+            let names = std::iter::once("reference".to_string()).chain(s.schedules.iter().map(|(n, _)| n.clone()));
+            let largest = names
+                .filter_map(|n| s.clone().with_variant(&n).ok())
+                .map(|v| dibl_ecs::budget::Estimate::of(&v))
+                .max_by_key(|e| e.total())
+                .unwrap_or_default();
+            print!("largest run's {}", largest.describe());
             let opts = dibl_ecs::compare::CompareOptions { out, cache, no_cache, variants, previews, progress: true, write_frames };
             let r = dibl_ecs::compare::compare(&s, &opts)?;
             print!("{}", dibl_ecs::compare::summary(&r));
