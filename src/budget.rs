@@ -43,7 +43,7 @@ impl Estimate {
     pub fn of(scene: &Scene) -> Estimate {
         let (w, h) = (scene.camera.width as u64, scene.camera.height as u64);
         let pixels = w * h;
-        let rendered = (scene.run.frames.end - scene.run.frames.start) as u64;
+        let rendered = scene.run.frames.end.saturating_sub(scene.run.frames.start) as u64;
         let geometry = !scene.geometry.is_empty();
         let lights = geometry && scene.schedule.shading.uses_lights();
         let sampled = lights && scene.run.lights.is_none();

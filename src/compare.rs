@@ -220,9 +220,8 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
     let methods = method_names(scene, opts)?;
     // Every run of the comparison is checked before any is started or any file written.
     if !scene.run.force {
-        for name in std::iter::once("reference").chain(methods.iter().map(String::as_str)) {
-            let s = scene.clone().with_variant(name)?;
-            crate::budget::check(&s, &crate::budget::Estimate::of(&s))?;
+        for (s, estimate) in run_estimates(scene, opts)? {
+            crate::budget::check(&s, &estimate)?;
         }
     }
     create_dir(&out_dir)?;
@@ -257,6 +256,18 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
     };
     report::write_all(&mut report, &shown, &previews)?;
     Ok(report)
+}
+
+/// Each run the comparison makes (the reference, then the methods) with its memory estimate.
+pub fn run_estimates(scene: &Scene, opts: &CompareOptions) -> Result<Vec<(Scene, crate::budget::Estimate)>> {
+    std::iter::once("reference".to_string())
+        .chain(method_names(scene, opts)?)
+        .map(|name| {
+            let s = scene.clone().with_variant(&name)?;
+            let estimate = crate::budget::Estimate::of(&s);
+            Ok((s, estimate))
+        })
+        .collect()
 }
 
 /// The methods to play: `default` and every variant but `reference`, or the chosen ones.

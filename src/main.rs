@@ -23,18 +23,8 @@ enum Command {
         /// Output folder (default: the scene's output.dir, else out/<scene name>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Render this named variant of the scene's schedule.
-        #[arg(long)]
-        variant: Option<String>,
-        /// Render only frames A..B (B exclusive).
-        #[arg(long, value_parser = parse_range)]
-        frames: Option<std::ops::Range<u32>>,
-        /// Render from a saved light file (lights.ron) instead of sampling and clustering.
-        #[arg(long)]
-        lights: Option<PathBuf>,
-        /// Trace every shadow ray every frame, even for lights that persist (measures the reuse).
-        #[arg(long)]
-        no_reuse: bool,
+        #[command(flatten)]
+        run: RunArgs,
         /// Print the schedule and exit without rendering.
         #[arg(long)]
         plan: bool,
@@ -46,18 +36,8 @@ enum Command {
     Plan {
         /// Scene file (RON); default the built-in scene.
         scene: Option<PathBuf>,
-        /// Variant to plan.
-        #[arg(long)]
-        variant: Option<String>,
-        /// Plan only frames A..B (B exclusive).
-        #[arg(long, value_parser = parse_range)]
-        frames: Option<std::ops::Range<u32>>,
-        /// Plan with lights from a saved light file.
-        #[arg(long)]
-        lights: Option<PathBuf>,
-        /// Plan without shadow reuse.
-        #[arg(long)]
-        no_reuse: bool,
+        #[command(flatten)]
+        run: RunArgs,
     },
     /// Play every schedule of a scene (default and variants) and score each against ground
     /// truth: report.md/csv/json, error_vs_time and inconsistency plots, preview strips.
@@ -99,6 +79,29 @@ enum Command {
     },
 }
 
+/// What to render of a scene, shared by `play` and `plan`.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Use this named variant of the scene's schedule (`reference` is the ground truth).
+    #[arg(long)]
+    variant: Option<String>,
+    /// Only frames A..B (B exclusive).
+    #[arg(long, value_parser = parse_range)]
+    frames: Option<std::ops::Range<u32>>,
+    /// Take the lights from a saved light file (lights.ron) instead of sampling and clustering.
+    #[arg(long)]
+    lights: Option<PathBuf>,
+    /// Trace every shadow ray every frame, even for lights that persist (measures the reuse).
+    #[arg(long)]
+    no_reuse: bool,
+}
+
+impl RunArgs {
+    fn overrides(self) -> Overrides {
+        Overrides { variant: self.variant, frames: self.frames, lights: self.lights, no_reuse: self.no_reuse, ..Default::default() }
+    }
+}
+
 fn parse_range(s: &str) -> std::result::Result<std::ops::Range<u32>, String> {
     let (a, b) = s.split_once("..").ok_or_else(|| format!("`{s}` is not a range A..B"))?;
     let a: u32 = a.trim().parse().map_err(|e| format!("`{a}`: {e}"))?;
@@ -117,8 +120,8 @@ fn load(scene: Option<&Path>, overrides: &Overrides) -> Result<Scene> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Play { scene, out, variant, frames, lights, no_reuse, plan, force } => {
-            let s = load(scene.as_deref(), &Overrides { variant, frames, lights, no_reuse, reference_spp: None, force })?;
+        Command::Play { scene, out, run, plan, force } => {
+            let s = load(scene.as_deref(), &Overrides { force, ..run.overrides() })?;
             if plan {
                 print!("{}", app::plan(&s));
                 return Ok(());
@@ -130,20 +133,15 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", app::summary(&played));
             println!("frames: {}", played.out_dir.join("frames").display());
         }
-        Command::Plan { scene, variant, frames, lights, no_reuse } => {
-            print!("{}", app::plan(&load(scene.as_deref(), &Overrides { variant, frames, lights, no_reuse, ..Default::default() })?))
-        }
+        Command::Plan { scene, run } => print!("{}", app::plan(&load(scene.as_deref(), &run.overrides())?)),
         Command::Compare { scene, out, cache, no_cache, reference_spp, variants, previews, write_frames, force } => {
             let s = load(scene.as_deref(), &Overrides { reference_spp, force, ..Default::default() })?;
-            // The largest of the comparison's runs (each is checked against the limit).
-            let names = std::iter::once("reference".to_string()).chain(s.schedules.iter().map(|(n, _)| n.clone()));
-            let largest = names
-                .filter_map(|n| s.clone().with_variant(&n).ok())
-                .map(|v| dibl_ecs::budget::Estimate::of(&v))
-                .max_by_key(|e| e.total())
-                .unwrap_or_default();
-            print!("largest run's {}", largest.describe());
             let opts = dibl_ecs::compare::CompareOptions { out, cache, no_cache, variants, previews, progress: true, write_frames };
+            // The largest of the comparison's runs (each is checked against the limit).
+            let runs = dibl_ecs::compare::run_estimates(&s, &opts)?;
+            if let Some((_, largest)) = runs.iter().max_by_key(|(_, e)| e.total()) {
+                print!("largest run's {}", largest.describe());
+            }
             let r = dibl_ecs::compare::compare(&s, &opts)?;
             print!("{}", dibl_ecs::compare::summary(&r));
             println!("report: {}", r.out_dir.join("report.md").display());

@@ -204,10 +204,8 @@ impl Schedule {
     pub fn run_preprocess_with(&mut self, world: &mut World, res: &mut Resources, mut starting: impl FnMut(&str)) -> Result<()> {
         for s in &mut self.preprocess {
             starting(s.name());
-            let t0 = Instant::now();
-            s.run(world, res)?;
-            res.timings.preprocess.push((s.name().to_string(), t0.elapsed().as_secs_f64()));
-            res.timings.roles.insert(s.name().to_string(), s.role());
+            let secs = run_timed(s.as_mut(), world, res)?;
+            res.timings.preprocess.push((s.name().to_string(), secs));
         }
         Ok(())
     }
@@ -216,10 +214,8 @@ impl Schedule {
     pub fn run_frame(&mut self, world: &mut World, res: &mut Resources, t: u32) -> Result<()> {
         res.frame = t;
         for s in &mut self.per_frame {
-            let t0 = Instant::now();
-            s.run(world, res)?;
-            res.timings.per_frame.entry(s.name().to_string()).or_default().push(t0.elapsed().as_secs_f64());
-            res.timings.roles.insert(s.name().to_string(), s.role());
+            let secs = run_timed(s.as_mut(), world, res)?;
+            res.timings.per_frame.entry(s.name().to_string()).or_default().push(secs);
         }
         Ok(())
     }
@@ -227,11 +223,17 @@ impl Schedule {
     /// Run the finish stage.
     pub fn run_finish(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         for s in &mut self.finish {
-            let t0 = Instant::now();
-            s.run(world, res)?;
-            res.timings.finish.push((s.name().to_string(), t0.elapsed().as_secs_f64()));
-            res.timings.roles.insert(s.name().to_string(), s.role());
+            let secs = run_timed(s.as_mut(), world, res)?;
+            res.timings.finish.push((s.name().to_string(), secs));
         }
         Ok(())
     }
+}
+
+/// Run one system, record its role, and return its wall time in seconds.
+fn run_timed(s: &mut dyn System, world: &mut World, res: &mut Resources) -> Result<f64> {
+    let t0 = Instant::now();
+    s.run(world, res)?;
+    res.timings.roles.insert(s.name().to_string(), s.role());
+    Ok(t0.elapsed().as_secs_f64())
 }
