@@ -3,8 +3,10 @@
 //! buffers, so that running out of memory is an error like any other, never an abort.
 
 use crate::components::{Lifetime, Light, Sample};
+use crate::envmap::io::dimensions;
+use crate::envmap::source::pattern_path;
 use crate::resources::PrimaryHit;
-use crate::scene::{EnvironmentConfig, Format, Scene};
+use crate::scene::{Assets, EnvironmentConfig, Format, GeometryConfig, Scene, Scoring};
 use crate::{Error, Result};
 use glam::Vec3;
 use std::mem::size_of;
@@ -18,6 +20,15 @@ pub const DEFAULT_MEMORY_FRACTION: f64 = 0.4;
 /// k-means points, bounds, assignments and a sorted copy of the samples), measured on the
 /// paper-sized sun-sky run (≈ 224 bytes per sample in all, sample and light included).
 pub const CLUSTERING_BYTES_PER_SAMPLE: u64 = 160;
+
+/// The process itself once it has run (binary, thread pool, allocator arenas, I/O
+/// buffers): measured as the peak of the smallest bundled scene less its buffers.
+pub const RUNTIME_BYTES: u64 = 8 << 20;
+
+/// Peak bytes per triangle of the meshes and the BVH while it is built (obvhs's builder
+/// state, our decoded nodes and leaf packs, the mesh): measured on a 1 M-triangle sphere
+/// (413 MiB peak).
+pub const BVH_BYTES_PER_TRIANGLE: u64 = 400;
 
 /// One term of the estimate.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -38,8 +49,9 @@ pub struct Estimate {
 }
 
 impl Estimate {
-    /// The estimate for `scene` as it will run (its schedule, frames and formats). Terms
-    /// not counted: the BVH and meshes (≈ 100 bytes per triangle), the process itself.
+    /// The estimate for `scene` as it will run (its schedule, frames and formats). Headers
+    /// of the map files and the OBJ files are read (no pixels are decoded); a file that
+    /// cannot be read drops its term, and the run reports the file.
     pub fn of(scene: &Scene) -> Estimate {
         let (w, h) = (scene.camera.width as u64, scene.camera.height as u64);
         let pixels = w * h;
@@ -48,6 +60,7 @@ impl Estimate {
         let lights = geometry && scene.schedule.shading.uses_lights();
         let sampled = lights && scene.run.lights.is_none();
         let mut terms = vec![
+            Term { what: "the process (binary, threads, allocator)".into(), bytes: RUNTIME_BYTES, field: "" },
             Term {
                 what: format!("framebuffer ({w}×{h} RGB f32)"), bytes: pixels * size_of::<Vec3>() as u64, field: "camera.width/height"
             },
@@ -65,7 +78,23 @@ impl Estimate {
             });
         }
         let held = if sampled { scene.frame_count as u64 } else { rendered };
-        if let Some(texels) = texels(&scene.environment) {
+        if scene.run.scoring != Scoring::None {
+            let f = scene.frame_count as u64;
+            terms.push(Term {
+                what: format!("the reference's intensities ({f} frames × 2 of {w}×{h} f32)"),
+                bytes: f * 2 * pixels * 4,
+                field: "camera.width/height",
+            });
+        }
+        if geometry {
+            let tris: u64 = scene.geometry.iter().map(|g| triangles(g, &scene.assets)).sum();
+            terms.push(Term {
+                what: format!("meshes and BVH ({tris} triangles)"),
+                bytes: tris * BVH_BYTES_PER_TRIANGLE,
+                field: "geometry",
+            });
+        }
+        if let Some(texels) = texels(&scene.environment, &scene.assets) {
             terms.push(Term {
                 what: format!("VEM frames held ({held} of {texels} texels)"),
                 bytes: held * texels * size_of::<Vec3>() as u64,
@@ -97,20 +126,44 @@ impl Estimate {
     pub fn describe(&self) -> String {
         let mut s = String::from("estimated peak memory:\n");
         for t in &self.terms {
-            s.push_str(&format!("  {:>10}  {} ({})\n", bytes(t.bytes), t.what, t.field));
+            let field = if t.field.is_empty() { String::new() } else { format!(" ({})", t.field) };
+            s.push_str(&format!("  {:>10}  {}{field}\n", bytes(t.bytes), t.what));
         }
-        s.push_str(&format!("  {:>10}  total (BVH and process not counted)\n", bytes(self.total())));
+        s.push_str(&format!("  {:>10}  total\n", bytes(self.total())));
         s
     }
 }
 
-/// Texels of one environment frame, where the scene says it without reading a file.
-fn texels(env: &EnvironmentConfig) -> Option<u64> {
-    match env {
+/// Texels of one environment frame: from the scene, or from the first file's header.
+fn texels(env: &EnvironmentConfig, assets: &Assets) -> Option<u64> {
+    let file = match env {
         EnvironmentConfig::SunSky { width, height, .. } | EnvironmentConfig::Constant { width, height, .. } => {
-            Some(*width as u64 * *height as u64)
+            return Some(*width as u64 * *height as u64)
         }
-        EnvironmentConfig::Sequence { .. } | EnvironmentConfig::Static { .. } | EnvironmentConfig::Rotating { .. } => None,
+        EnvironmentConfig::Sequence { pattern, start, .. } => pattern_path(pattern, *start),
+        EnvironmentConfig::Static { path } | EnvironmentConfig::Rotating { path, .. } => path.clone(),
+    };
+    let (w, h) = dimensions(&assets.display_path(&file), &assets.read(&file).ok()?).ok()?;
+    Some(w as u64 * h as u64)
+}
+
+/// Triangles a geometry entry makes: counted from the OBJ's faces, or the primitive's
+/// tessellation.
+fn triangles(g: &GeometryConfig, assets: &Assets) -> u64 {
+    match g {
+        GeometryConfig::Obj { path, .. } => {
+            let text = assets.read(path).map(|b| String::from_utf8_lossy(&b).into_owned()).unwrap_or_default();
+            text.lines()
+                .filter_map(|l| l.trim_start().strip_prefix("f "))
+                .map(|f| f.split_whitespace().count().saturating_sub(2) as u64)
+                .sum()
+        }
+        GeometryConfig::Plane { .. } | GeometryConfig::Quad { .. } => 2,
+        GeometryConfig::Box { .. } => 12,
+        GeometryConfig::Sphere { segments, .. } => {
+            let (ns, nr) = (*segments.max(&3) as u64, (*segments as u64 / 2).max(2));
+            ns * (2 * nr - 2)
+        }
     }
 }
 

@@ -263,7 +263,13 @@ pub fn run_estimates(scene: &Scene, opts: &CompareOptions) -> Result<Vec<(Scene,
     std::iter::once("reference".to_string())
         .chain(method_names(scene, opts)?)
         .map(|name| {
-            let s = scene.clone().with_variant(&name)?;
+            let mut s = scene.clone().with_variant(&name)?;
+            // As the run will be played: every frame, scored, frames written only if asked.
+            s.run.frames = 0..scene.frame_count;
+            s.run.scoring = Scoring::Measure { previews: Vec::new() };
+            if !opts.write_frames {
+                s.output.formats.clear();
+            }
             let estimate = crate::budget::Estimate::of(&s);
             Ok((s, estimate))
         })

@@ -122,3 +122,25 @@ fn long_preprocessing_reports_its_progress() {
         assert_eq!(**line, format!("k-means iteration {}: {moved} of {} samples moved", k + 1, 48 * 256));
     }
 }
+
+#[test]
+fn the_estimate_is_within_a_quarter_of_the_measured_peak_on_every_bundled_scene() {
+    // `plan`'s estimate against `peak_memory_bytes` (VmHWM) of a real `play`, per scene.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut scenes: Vec<_> =
+        std::fs::read_dir(&root).unwrap().flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "ron")).collect();
+    scenes.sort();
+    assert!(scenes.len() >= 4);
+    for path in scenes {
+        let scene = dibl_ecs::scene::Scene::load(&path).unwrap();
+        let estimate = dibl_ecs::budget::Estimate::of(&scene).total() as f64;
+        let out = temp_dir(&format!("budget-peak-{}", scene.name()));
+        let run = run(&["play", path.to_str().unwrap(), "--out", out.to_str().unwrap()], &[]);
+        assert_eq!(run.status.code(), Some(0), "{}", String::from_utf8_lossy(&run.stderr));
+        let report: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+        let measured = report["peak_memory_bytes"].as_u64().expect("peak memory") as f64;
+        let ratio = estimate / measured;
+        eprintln!("{}: estimate {:.1} MiB, measured {:.1} MiB ({ratio:.2})", scene.name(), estimate / 1048576.0, measured / 1048576.0);
+        assert!((0.75..=1.25).contains(&ratio), "{}: estimate {estimate} against a measured peak of {measured}", path.display());
+    }
+}

@@ -32,6 +32,24 @@ struct Pixels {
     texels: Vec<Vec3>,
 }
 
+/// Width and height of an `.exr` or `.hdr` map from its header alone (no pixel is decoded).
+pub fn dimensions(path: &Path, bytes: &[u8]) -> Result<(usize, usize)> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    match ext.as_str() {
+        "exr" => {
+            let meta =
+                exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false).map_err(|e| Error::image(path, format!("EXR: {e}")))?;
+            let size = meta.headers.first().map(|h| h.layer_size).ok_or_else(|| Error::image(path, "EXR: no layer"))?;
+            Ok((size.width(), size.height()))
+        }
+        _ => {
+            let d = image::codecs::hdr::HdrDecoder::new(Cursor::new(bytes)).map_err(|e| Error::image(path, e))?;
+            let m = d.metadata();
+            Ok((m.width as usize, m.height as usize))
+        }
+    }
+}
+
 fn decode_exr(path: &Path, bytes: &[u8], max_texels: u64) -> Result<EnvMap> {
     use exr::prelude::{ReadChannels as _, ReadLayers as _};
     let image = exr::prelude::read()
@@ -41,7 +59,12 @@ fn decode_exr(path: &Path, bytes: &[u8], max_texels: u64) -> Result<EnvMap> {
             move |size: exr::math::Vec2<usize>, _channels: &exr::image::RgbaChannels| {
                 let (w, h) = (size.width(), size.height());
                 // Refuse a huge header before allocating: leave the storage empty and report below.
-                let texels = if (w as u64).saturating_mul(h as u64) <= max_texels { vec![Vec3::ZERO; w * h] } else { Vec::new() };
+                let texels = if (w as u64).saturating_mul(h as u64) <= max_texels {
+                    // An allocation that fails leaves the storage empty, reported below.
+                    crate::budget::try_vec(w * h, Vec3::ZERO, "an EXR map").unwrap_or_default()
+                } else {
+                    Vec::new()
+                };
                 Pixels { width: w, height: h, texels }
             },
             |px: &mut Pixels, pos: exr::math::Vec2<usize>, (r, g, b, _a): (f32, f32, f32, f32)| {
@@ -57,6 +80,9 @@ fn decode_exr(path: &Path, bytes: &[u8], max_texels: u64) -> Result<EnvMap> {
         .map_err(|e| Error::image(path, format!("EXR: {e}")))?;
     let px = image.layer_data.channel_data.pixels;
     check_size(path, px.width, px.height, max_texels)?;
+    if px.texels.len() != px.width * px.height {
+        return Err(Error::OutOfMemory { bytes: (px.width * px.height * 12) as u64, what: format!("the map {}", path.display()) });
+    }
     Ok(EnvMap { width: px.width, height: px.height, texels: px.texels })
 }
 
