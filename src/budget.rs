@@ -94,9 +94,9 @@ impl Estimate {
                 field: "geometry",
             });
         }
-        if let Some(texels) = texels(&scene.environment, &scene.assets) {
+        if let Some((texels, source)) = texels(&scene.environment, &scene.assets) {
             terms.push(Term {
-                what: format!("VEM frames held ({held} of {texels} texels)"),
+                what: format!("VEM frames held ({held} of {texels} texels{source})"),
                 bytes: held * texels * size_of::<Vec3>() as u64,
                 field: "environment",
             });
@@ -134,17 +134,19 @@ impl Estimate {
     }
 }
 
-/// Texels of one environment frame: from the scene, or from the first file's header.
-fn texels(env: &EnvironmentConfig, assets: &Assets) -> Option<u64> {
+/// Texels of one environment frame, from the scene or from the first file's header, with
+/// `", <file>"` naming the file it came from.
+fn texels(env: &EnvironmentConfig, assets: &Assets) -> Option<(u64, String)> {
     let file = match env {
         EnvironmentConfig::SunSky { width, height, .. } | EnvironmentConfig::Constant { width, height, .. } => {
-            return Some(*width as u64 * *height as u64)
+            return Some((*width as u64 * *height as u64, String::new()))
         }
         EnvironmentConfig::Sequence { pattern, start, .. } => pattern_path(pattern, *start),
         EnvironmentConfig::Static { path } | EnvironmentConfig::Rotating { path, .. } => path.clone(),
     };
-    let (w, h) = dimensions(&assets.display_path(&file), &assets.read(&file).ok()?).ok()?;
-    Some(w as u64 * h as u64)
+    let shown = assets.display_path(&file);
+    let (w, h) = dimensions(&shown, &assets.read(&file).ok()?).ok()?;
+    Some((w as u64 * h as u64, format!(", {}", shown.display())))
 }
 
 /// Triangles a geometry entry makes: counted from the OBJ's faces, or the primitive's
