@@ -61,6 +61,21 @@ pub fn plan(scene: &Scene) -> String {
         scene.frame_count,
         s.describe()
     ) + &Estimate::of(scene).describe()
+        + &clustering_work(scene)
+        + &budget::estimate_rays(scene)
+            .unwrap_or_else(|e| budget::RayEstimate { rays: None, how: format!("the probe failed: {e}") })
+            .describe()
+}
+
+/// The plan's line on the clusterer's work, for schedules that cluster.
+fn clustering_work(scene: &Scene) -> String {
+    let sampled = !scene.geometry.is_empty() && scene.schedule.shading.uses_lights() && scene.run.lights.is_none();
+    match scene.schedule.clusterer.work_per_iteration(scene.frame_count, scene.schedule.sampler.samples_per_frame()) {
+        Some((distances, cap)) if sampled => format!(
+            "clustering work: {distances} distances per brute-force assignment step (the accelerated one evaluates a small share), at most {cap} steps\n"
+        ),
+        _ => String::new(),
+    }
 }
 
 /// Render a scene: run its schedule and write its outputs.

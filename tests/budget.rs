@@ -144,3 +144,36 @@ fn the_estimate_is_within_a_quarter_of_the_measured_peak_on_every_bundled_scene(
         assert!((0.75..=1.25).contains(&ratio), "{}: estimate {estimate} against a measured peak of {measured}", path.display());
     }
 }
+
+#[test]
+fn the_ray_estimate_is_within_a_tenth_of_the_counted_rays() {
+    // `plan`'s estimate (no ray traced) against the rays a run counts: every bundled scene's
+    // default schedule and every variant of the quick comparison (per-frame, clustered with
+    // reuse, per-frame k-means, uniform, per-pixel shading).
+    use dibl_ecs::app::{play, PlayOptions};
+    use dibl_ecs::scene::Scene;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut runs: Vec<(std::path::PathBuf, String)> = Vec::new();
+    for name in ["sun-sky", "paper", "studio", "compare-quick"] {
+        runs.push((root.join(format!("{name}.ron")), "default".into()));
+    }
+    let quick = Scene::load(&root.join("compare-quick.ron")).unwrap();
+    runs.extend(quick.schedules.iter().skip(1).map(|(n, _)| (root.join("compare-quick.ron"), n.clone())));
+    for (path, variant) in runs {
+        let mut scene = Scene::load(&path).unwrap().with_variant(&variant).unwrap();
+        scene.output.formats.clear();
+        let estimate = dibl_ecs::budget::estimate_rays(&scene).unwrap();
+        let want = estimate.rays.unwrap_or_else(|| panic!("{} {variant}: {}", path.display(), estimate.how)) as f64;
+        let out = temp_dir(&format!("budget-rays-{variant}"));
+        let played = play(scene, &PlayOptions { out: Some(out), ..Default::default() }).unwrap();
+        let counted = played.resources.stats.shadow_rays.iter().sum::<u64>() as f64;
+        let err = (want - counted).abs() / counted.max(1.0);
+        eprintln!("{} {variant}: estimated {want}, counted {counted} ({:.2}%)", path.display(), 100.0 * err);
+        assert!(err <= 0.10, "{} {variant}: estimated {want} rays, counted {counted}", path.display());
+    }
+    // What cannot be told before clustering is said, not guessed.
+    let mut scene = Scene::load(&root.join("sun-sky.ron")).unwrap();
+    scene.run.reuse_visibility = false;
+    let unknown = dibl_ecs::budget::estimate_rays(&scene).unwrap();
+    assert!(unknown.rays.is_none() && unknown.how.contains("lifetimes"), "{unknown:?}");
+}

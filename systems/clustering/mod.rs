@@ -83,6 +83,32 @@ impl ClustererConfig {
         }
     }
 
+    /// How many lights the clusterer makes from `frames` frames of `samples_per_frame`
+    /// samples of which the share `kept` were drawn (the rest fell on black texels).
+    pub fn lights_made(&self, frames: u32, samples_per_frame: u32, kept: f64) -> f64 {
+        let per_frame = samples_per_frame as f64 * kept;
+        match self {
+            ClustererConfig::PerFrame => frames as f64 * per_frame,
+            // Every cluster keeps a member (empty ones are re-seeded).
+            ClustererConfig::KMeans(p) => (p.k as f64).min(frames as f64 * per_frame),
+            ClustererConfig::FrameKMeans(p) => frames as f64 * (p.k as f64).min(per_frame),
+        }
+    }
+
+    /// Distances one brute-force assignment step evaluates over `samples` samples, and the
+    /// cap on steps, for clusterers that iterate (the accelerated assignment evaluates a
+    /// small share of them; the iteration usually stops well before the cap).
+    pub fn work_per_iteration(&self, frames: u32, samples_per_frame: u32) -> Option<(u64, u32)> {
+        let total = frames as u64 * samples_per_frame as u64;
+        match self {
+            ClustererConfig::PerFrame => None,
+            ClustererConfig::KMeans(p) => Some((total * (p.k as u64).min(total), p.max_iterations)),
+            ClustererConfig::FrameKMeans(p) => {
+                Some((total * (p.k as u64).min(samples_per_frame as u64), KMeans::paper(p.k).max_iterations))
+            }
+        }
+    }
+
     /// How the samples' energy is distributed over frames.
     pub fn energy(&self) -> Energy {
         match self {

@@ -107,6 +107,15 @@ impl ShadingConfig {
         }
     }
 
+    /// For shaders that sample per pixel: how many of a pixel's samples come from the
+    /// environment's pdf and how many from the cosine lobe (`None` for shaders lit by lights).
+    pub fn environment_and_cosine_samples(&self) -> Option<(u32, u32)> {
+        match self {
+            ShadingConfig::Tiles(_) => None,
+            ShadingConfig::Reference(p) => Some(p.split()),
+        }
+    }
+
     /// The ground truth `compare` uses when a scene names none: `Reference(spp: 1024)`.
     pub fn ground_truth() -> ShadingConfig {
         ShadingConfig::Reference(Reference::default())

@@ -79,6 +79,19 @@ fn reference_spp() -> u32 {
     1024
 }
 
+impl Reference {
+    /// `(environment samples, cosine samples)` per pixel: all from the environment, or with
+    /// MIS the even ones (⌈M/2⌉) from the environment and the odd ones from the cosine lobe.
+    pub fn split(&self) -> (u32, u32) {
+        let m = self.spp.max(1);
+        if self.mis {
+            (m.div_ceil(2), m / 2)
+        } else {
+            (m, 0)
+        }
+    }
+}
+
 impl Default for Reference {
     fn default() -> Self {
         Reference { spp: reference_spp(), mis: false, same_every_frame: true, shadows: true }
@@ -173,7 +186,7 @@ fn shade_pixel(
     };
     let m = p.config.spp.max(1);
     let mis = p.config.mis;
-    let (n_env, n_cos) = if mis { (m.div_ceil(2), m / 2) } else { (m, 0) };
+    let (n_env, n_cos) = p.config.split();
     let (r_env, r_cos) = (n_env as f64 / m as f64, n_cos as f64 / m as f64);
     let basis = onb(normal);
     let mut rng = stream([TAG ^ mix64(m as u64), p.seed, key_t, pixel]);

@@ -1,6 +1,11 @@
 //! What a run will cost before it pays: an estimate of its peak memory by its main terms,
 //! the limit it is held to (`input.max_memory`), and fallible allocation for the large
-//! buffers, so that running out of memory is an error like any other, never an abort.
+//! buffers, so that running out of memory is an error like any other, never an abort; and
+//! an estimate of the shadow rays ([`rays`]).
+
+pub mod rays;
+
+pub use rays::{estimate_rays, RayEstimate};
 
 use crate::components::{Lifetime, Light, Sample};
 use crate::envmap::io::dimensions;
