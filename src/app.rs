@@ -62,9 +62,20 @@ pub fn plan(scene: &Scene) -> String {
         s.describe()
     ) + &Estimate::of(scene).describe()
         + &clustering_work(scene)
-        + &budget::estimate_rays(scene)
-            .unwrap_or_else(|e| budget::RayEstimate { rays: None, how: format!("the probe failed: {e}") })
-            .describe()
+}
+
+/// [`plan`] followed by the shadow-ray estimate, whose probe loads the VEM and meshes and
+/// builds the BVH (a fraction of a second on the bundled scenes): what `dibl-ecs plan`
+/// prints.
+pub fn plan_with_rays(scene: &Scene) -> String {
+    // The probe holds the run's VEM frames and G-buffer: not for a run that would be refused.
+    let rays = match budget::check(scene, &Estimate::of(scene)) {
+        Err(_) => budget::RayEstimate { rays: None, how: "the run exceeds the memory limit, and so would the probe".into() },
+        Ok(()) => {
+            budget::estimate_rays(scene).unwrap_or_else(|e| budget::RayEstimate { rays: None, how: format!("the probe failed: {e:#}") })
+        }
+    };
+    plan(scene) + &rays.describe()
 }
 
 /// The plan's line on the clusterer's work, for schedules that cluster.

@@ -123,7 +123,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Play { scene, out, run, plan, force } => {
             let s = load(scene.as_deref(), &Overrides { force, ..run.overrides() })?;
             if plan {
-                print!("{}", app::plan(&s));
+                print!("{}", app::plan_with_rays(&s));
                 return Ok(());
             }
             print!("{}", dibl_ecs::budget::Estimate::of(&s).describe());
@@ -133,7 +133,7 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", app::summary(&played));
             println!("frames: {}", played.out_dir.join("frames").display());
         }
-        Command::Plan { scene, run } => print!("{}", app::plan(&load(scene.as_deref(), &run.overrides())?)),
+        Command::Plan { scene, run } => print!("{}", app::plan_with_rays(&load(scene.as_deref(), &run.overrides())?)),
         Command::Compare { scene, out, cache, no_cache, reference_spp, variants, previews, write_frames, force } => {
             let s = load(scene.as_deref(), &Overrides { reference_spp, force, ..Default::default() })?;
             let opts = dibl_ecs::compare::CompareOptions { out, cache, no_cache, variants, previews, progress: true, write_frames };

@@ -57,6 +57,8 @@ fn a_huge_image_is_refused_before_it_allocates() {
     let text = String::from_utf8_lossy(&plan.stdout);
     assert_eq!(plan.status.code(), Some(0));
     assert!(text.contains("estimated peak memory") && text.contains("48.0 GiB  G-buffer"), "{text}");
+    assert!(text.contains("estimated shadow rays: unknown (the run exceeds the memory limit"), "{text}");
+    assert!(peak(&plan) < 100 << 20, "plan held {} bytes", peak(&plan));
 }
 
 #[test]

@@ -77,7 +77,7 @@ fn setup(width: u32, name: &str) -> (Resources, EnvMap, Distribution2D) {
 
 fn reference(res: &Resources, env: &EnvMap, dist: &Distribution2D, spp: u32, mis: bool, seed: u64) -> ReferenceImage {
     let p = ReferenceParams { config: Reference { spp, mis, same_every_frame: true, shadows: true }, seed };
-    render_reference(res.gbuffer.as_ref().unwrap(), env, dist, res.accel.as_ref(), res.camera.width as usize, &p, 0)
+    render_reference(res.gbuffer.as_ref().unwrap(), env, dist, res.accel.as_ref(), res.camera.width as usize, &p, 0).expect("reference")
 }
 
 fn lum(img: &[Vec3]) -> Vec<f32> {
@@ -191,7 +191,7 @@ fn common_random_numbers_repeat_the_noise_and_fresh_ones_do_not() {
     let gb = res.gbuffer.as_ref().unwrap();
     let render = |same: bool, t: u32| {
         let p = ReferenceParams { config: Reference { spp: 16, mis: false, same_every_frame: same, shadows: true }, seed: 1 };
-        render_reference(gb, &env, &dist, res.accel.as_ref(), 8, &p, t).mean
+        render_reference(gb, &env, &dist, res.accel.as_ref(), 8, &p, t).expect("reference").mean
     };
     assert_eq!(render(true, 0), render(true, 5), "same_every_frame: the same map gives the same image in any frame");
     assert_ne!(render(false, 0), render(false, 5));

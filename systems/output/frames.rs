@@ -69,7 +69,11 @@ impl System for WriteFrame {
             res.written.push(p);
         }
         if self.keep_preview {
-            res.previews.push(rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect());
+            let mut rgba = Vec::new();
+            rgba.try_reserve_exact(4 * (w * h) as usize)
+                .map_err(|_| Error::OutOfMemory { bytes: 4 * (w * h) as u64, what: "a GIF preview".into() })?;
+            rgba.extend(rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]));
+            res.previews.push(rgba);
         }
         Ok(())
     }

@@ -134,40 +134,32 @@ pub fn render_reference(
     width: usize,
     p: &ReferenceParams,
     frame: u32,
-) -> ReferenceImage {
+) -> Result<ReferenceImage> {
     let n = gbuffer.pixels.len();
     let accel = if p.config.shadows { accel } else { None };
     let key_t = if p.config.same_every_frame { 0 } else { frame as u64 };
     let width = width.max(1);
-    let rows: Vec<(Vec<(Vec3, Vec3, f32)>, u64)> = gbuffer
-        .pixels
-        .par_chunks(width)
+    let mut mean = crate::budget::try_vec(n, Vec3::ZERO, "the reference's estimate")?;
+    let mut half_diff = crate::budget::try_vec(n, Vec3::ZERO, "the reference's half-sample difference")?;
+    let mut stderr = crate::budget::try_vec(n, 0.0f32, "the reference's standard errors")?;
+    // Rows in parallel, each pixel written in place; the ray count is an integer sum.
+    let shadow_rays = mean
+        .par_chunks_mut(width)
+        .zip(half_diff.par_chunks_mut(width))
+        .zip(stderr.par_chunks_mut(width))
+        .zip(gbuffer.pixels.par_chunks(width))
         .enumerate()
-        .map(|(y, row)| {
+        .map(|(y, (((m, d), e), row))| {
             let mut rays = 0;
-            let px = row
-                .iter()
-                .enumerate()
-                .map(|(x, hit)| {
-                    let (c, r) = shade_pixel(hit, env, dist, accel, p, key_t, (y * width + x) as u64);
-                    rays += r;
-                    c
-                })
-                .collect();
-            (px, rays)
+            for (x, hit) in row.iter().enumerate() {
+                let ((fm, fd, fe), r) = shade_pixel(hit, env, dist, accel, p, key_t, (y * width + x) as u64);
+                (m[x], d[x], e[x]) = (fm, fd, fe);
+                rays += r;
+            }
+            rays
         })
-        .collect();
-    let mut img =
-        ReferenceImage { mean: Vec::with_capacity(n), half_diff: Vec::with_capacity(n), stderr: Vec::with_capacity(n), shadow_rays: 0 };
-    for (row, rays) in rows {
-        img.shadow_rays += rays;
-        for (m, d, s) in row {
-            img.mean.push(m);
-            img.half_diff.push(d);
-            img.stderr.push(s);
-        }
-    }
-    img
+        .sum();
+    Ok(ReferenceImage { mean, half_diff, stderr, shadow_rays })
 }
 
 /// One pixel: `((F, D, stderr of luminance), shadow rays)`.
@@ -299,7 +291,7 @@ impl System for ShadeReference {
             let env = super::frame_env(world, t, "shade_reference")?;
             let t0 = std::time::Instant::now();
             let dist = Distribution2D::new(&env);
-            let img = render_reference(gbuffer, &env, &dist, res.accel.as_ref(), w, &p, t);
+            let img = render_reference(gbuffer, &env, &dist, res.accel.as_ref(), w, &p, t)?;
             let seconds = t0.elapsed().as_secs_f64();
             let hits = gbuffer.hits.max(1) as f64;
             self.stderr_rms.push(Some((img.stderr.iter().map(|&s| s as f64 * s as f64).sum::<f64>() / hits).sqrt()));

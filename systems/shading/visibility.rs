@@ -14,7 +14,7 @@
 
 use crate::resources::{PrimaryHit, Resources, VisibilityCache};
 use crate::schedule::{Role, System};
-use crate::Result;
+use crate::{Error, Result};
 use glam::Vec3A;
 use hecs::World;
 use rayon::prelude::*;
@@ -91,7 +91,9 @@ impl System for CacheVisibility {
             .collect();
         cache.rays_this_frame = traced.iter().map(|t| t.1).sum();
         for (n, chunk) in traced.chunks(blocks.max(1)).enumerate() {
-            let mask: Vec<u64> = chunk.iter().flat_map(|(block, _)| block.iter().copied()).collect();
+            let mut mask = Vec::new();
+            mask.try_reserve_exact(words).map_err(|_| Error::OutOfMemory { bytes: 8 * words as u64, what: "a visibility mask".into() })?;
+            mask.extend(chunk.iter().flat_map(|(block, _)| block.iter().copied()));
             cache.masks.insert(res.active.ids[new[n]], mask);
         }
         cache.peak_masks = cache.peak_masks.max(cache.masks.len());
