@@ -84,11 +84,12 @@ fn a_huge_sample_count_is_refused_naming_the_sampler() {
 #[test]
 fn a_failed_allocation_is_an_error_not_an_abort() {
     // `--force` past the estimate, and an allocation limit (a test hook) below the G-buffer's
-    // 96 × 96 × 48 bytes: the error path, exit 2, no frame written.
+    // 96 × 96 × 48 = 442 368 bytes (above the samples' and k-means' checks, 55 296 and 122 880):
+    // the error path, exit 2, no frame written.
     let dir = temp_dir("budget-alloc");
     let scene = write_scene(&dir, 96, 16, "None");
     let out_dir = dir.join("out");
-    let out = run(&["play", scene.to_str().unwrap(), "--out", out_dir.to_str().unwrap(), "--force"], &[("DIBL_ALLOC_LIMIT", "100000")]);
+    let out = run(&["play", scene.to_str().unwrap(), "--out", out_dir.to_str().unwrap(), "--force"], &[("DIBL_ALLOC_LIMIT", "200000")]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("out of memory allocating") && err.contains("G-buffer"), "{err}");

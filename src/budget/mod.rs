@@ -106,6 +106,20 @@ impl Estimate {
                 field: "environment",
             });
         }
+        let reuse = lights
+            && scene.schedule.shading.reads_visibility_masks()
+            && scene.run.reuse_visibility
+            && (scene.run.lights.is_some() || scene.schedule.clusterer.lights_persist());
+        if reuse && sampled {
+            // At most every light alive at once: the bound, whatever lifetimes the clustering finds.
+            let n = scene.schedule.clusterer.lights_made(scene.frame_count, scene.schedule.sampler.samples_per_frame(), 1.0) as u64;
+            let words = w.div_ceil(8) * h.div_ceil(8);
+            terms.push(Term {
+                what: format!("visibility masks (at most {n} lights alive)"),
+                bytes: n * words * 8,
+                field: "camera.width/height",
+            });
+        }
         if sampled {
             let n = scene.frame_count as u64 * scene.schedule.sampler.samples_per_frame() as u64;
             let light = (size_of::<Light>() + size_of::<Lifetime>()) as u64;
@@ -224,13 +238,30 @@ pub fn check(scene: &Scene, estimate: &Estimate) -> Result<()> {
     })
 }
 
+/// Make sure `bytes` can be had before storage that cannot fail gracefully grows by about
+/// that much (hecs's component storage): reserve them, and give them back. An
+/// [`Error::OutOfMemory`] naming `what` if they cannot; honours `DIBL_ALLOC_LIMIT` too.
+pub fn ensure_available(bytes: u64, what: &str) -> Result<()> {
+    let oom = || Error::OutOfMemory { bytes, what: what.to_string() };
+    if alloc_limit().is_some_and(|limit| bytes > limit) {
+        return Err(oom());
+    }
+    // Reserved, not written: no page is touched, so the probe does not raise the peak.
+    Vec::<u8>::new().try_reserve_exact(bytes as usize).map_err(|_| oom())
+}
+
+/// The test hook's limit on one allocation, bytes (`DIBL_ALLOC_LIMIT`).
+fn alloc_limit() -> Option<u64> {
+    std::env::var("DIBL_ALLOC_LIMIT").ok().and_then(|s| s.parse::<u64>().ok())
+}
+
 /// A vector of `n` copies of `value`, or [`Error::OutOfMemory`] naming `what` when the
 /// allocation fails. The environment variable `DIBL_ALLOC_LIMIT` (bytes) makes larger
 /// allocations fail, to test the error path.
 pub fn try_vec<T: Clone>(n: usize, value: T, what: &str) -> Result<Vec<T>> {
     let need = (n as u64).saturating_mul(size_of::<T>() as u64);
     let oom = || Error::OutOfMemory { bytes: need, what: what.to_string() };
-    if std::env::var("DIBL_ALLOC_LIMIT").ok().and_then(|s| s.parse::<u64>().ok()).is_some_and(|limit| need > limit) {
+    if alloc_limit().is_some_and(|limit| need > limit) {
         return Err(oom());
     }
     let mut v = Vec::new();

@@ -72,7 +72,6 @@ impl System for SampleImportance {
         sample_frames(world, res, self.name(), |map, t| {
             let dist = Distribution2D::new(map);
             (dist.is_black(), draw_frame(map, &dist, t, &self.params, self.seed))
-        });
-        Ok(())
+        })
     }
 }

@@ -152,7 +152,7 @@ pub(crate) fn sample_frames(
     res: &mut Resources,
     system: &'static str,
     draw: impl Fn(&EnvMap, u32) -> (bool, Vec<Sample>) + Sync,
-) {
+) -> crate::Result<()> {
     let mut frames: Vec<(u32, Arc<EnvMap>)> = world.query::<&EnvFrame>().iter().map(|f| (f.index, f.map.clone())).collect();
     frames.sort_by_key(|f| f.0);
     let done = std::sync::atomic::AtomicU32::new(0);
@@ -169,6 +169,10 @@ pub(crate) fn sample_frames(
             out
         })
         .collect();
+    // hecs's storage grows without a fallible path: check the samples' bytes can be had
+    // (twice, for the storage's growth by doubling) before spawning them.
+    let count: usize = drawn.iter().map(|d| d.1.len()).sum();
+    crate::budget::ensure_available(2 * (count * std::mem::size_of::<Sample>()) as u64, "the samples")?;
     let mut black = 0u32;
     for (is_black, samples) in drawn {
         black += is_black as u32;
@@ -176,4 +180,5 @@ pub(crate) fn sample_frames(
         world.spawn_batch(samples.into_iter().map(|s| (s,)));
     }
     res.reports.insert(system.into(), serde_json::json!({ "samples": res.stats.samples, "black_frames": black }));
+    Ok(())
 }

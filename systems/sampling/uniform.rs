@@ -68,7 +68,6 @@ impl System for SampleUniform {
                 })
                 .collect();
             (map.texels.iter().all(|&c| luminance(c) <= 0.0), samples)
-        });
-        Ok(())
+        })
     }
 }

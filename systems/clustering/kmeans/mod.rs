@@ -365,6 +365,7 @@ impl System for ClusterKMeans {
         let t0 = Instant::now();
         let (entities, samples): (Vec<Entity>, Vec<Sample>) = world.query::<(Entity, &Sample)>().iter().map(|(e, s)| (e, *s)).unzip();
         let n = samples.len();
+        crate::budget::ensure_available(n as u64 * crate::budget::CLUSTERING_BYTES_PER_SAMPLE, "the k-means working state")?;
         let progress = res.progress.clone();
         let out = cluster_samples_with_progress(&samples, res.frame_count, &self.params, self.seed, &|it, moved| {
             if let Some(p) = &progress {
