@@ -45,6 +45,13 @@ impl EnvMap {
         self.texel(i, j)
     }
 
+    /// Radiance at the direction of a sample drawn from this map's [`Distribution2D`]: the
+    /// value the sampler's pdf was built for.
+    #[inline]
+    pub fn sample_radiance(&self, s: &distribution::EnvSample) -> Vec3 {
+        self.texel(s.texel.0, s.texel.1)
+    }
+
     /// The index of the first texel that is NaN, infinite or negative, if any.
     pub fn first_invalid(&self) -> Option<usize> {
         self.texels.iter().position(|c| !(c.is_finite() && c.min_element() >= 0.0))

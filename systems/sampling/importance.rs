@@ -42,7 +42,7 @@ pub fn draw_frame(map: &EnvMap, dist: &Distribution2D, t: u32, p: &Draw, seed: u
         .zip(0..n)
         .filter_map(|(xi, k)| {
             let s = dist.sample(xi)?;
-            let l = map.texel(s.texel.0, s.texel.1);
+            let l = map.sample_radiance(&s);
             let weight = (l.as_dvec3() / (n as f64 * s.pdf)).as_vec3();
             if !weight.is_finite() {
                 return None; // pdf underflow at a texel of vanishing weight: never reached in practice

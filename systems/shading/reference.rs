@@ -192,7 +192,7 @@ fn shade_pixel(
             let d = cosine_dir(basis, xi);
             Some((d, env.lookup(d), dist.pdf(d)))
         } else {
-            dist.sample(xi).map(|s| (s.dir, env.texel(s.texel.0, s.texel.1), s.pdf))
+            dist.sample(xi).map(|s| (s.dir, env.sample_radiance(&s), s.pdf))
         };
         let mut g = DVec3::ZERO;
         if let Some((dir, radiance, pdf_env)) = drawn {
