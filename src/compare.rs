@@ -206,8 +206,9 @@ pub struct VariantFrame {
 }
 
 /// Bump when the reference estimator changes, so old caches are not reused (2: the ray
-/// kernel of `accel::wide`, whose answers differ from obvhs's traversal at float edge cases).
-const REFERENCE_CACHE_VERSION: u32 = 2;
+/// kernel of `accel::wide`, whose answers differ from obvhs's traversal at float edge cases;
+/// 3: MIS by default, Owen-scrambled Sobol sets in two independent halves).
+const REFERENCE_CACHE_VERSION: u32 = 3;
 
 fn fail(message: impl Into<String>) -> Error {
     Error::System { system: "compare", message: message.into() }

@@ -37,6 +37,7 @@ pub mod resources;
 pub mod rng;
 pub mod scene;
 pub mod schedule;
+pub mod sobol;
 pub mod scoring;
 
 #[path = "../systems/mod.rs"]

@@ -143,10 +143,58 @@ impl ActiveLights {
 /// Primary-ray hits of every pixel, for a static camera.
 #[derive(Clone, Debug, Default)]
 pub struct GBuffer {
-    /// One entry per pixel, row-major.
+    /// One entry per primary sample, row-major over the sample grid: sample `(a, b)` of
+    /// pixel `(i, j)` is at `(i·s + a, j·s + b)`. With one sample per pixel, the pixels.
     pub pixels: Vec<PrimaryHit>,
-    /// Number of pixels that hit geometry.
+    /// Number of samples that hit geometry.
     pub hits: usize,
+    /// Sample grid width, `s ×` the image width.
+    pub width: usize,
+    /// Sample grid height, `s ×` the image height.
+    pub height: usize,
+    /// Samples per pixel side, s (`camera.pixel_samples = s²`).
+    pub sub: usize,
+}
+
+impl GBuffer {
+    /// The image of a sample-grid buffer: each pixel the mean of its `s²` samples (a box
+    /// filter), summed in a fixed order; with one sample per pixel, the buffer itself.
+    pub fn resolve(&self, grid: Vec<Vec3>) -> Vec<Vec3> {
+        let s = self.sub;
+        if s <= 1 {
+            return grid;
+        }
+        let (w, h) = (self.width / s, self.height / s);
+        let inv = 1.0 / (s * s) as f32;
+        (0..w * h)
+            .map(|k| {
+                let (i, j) = (k % w, k / w);
+                let mut sum = Vec3::ZERO;
+                for b in 0..s {
+                    let row = (j * s + b) * self.width + i * s;
+                    for c in &grid[row..row + s] {
+                        sum += *c;
+                    }
+                }
+                sum * inv
+            })
+            .collect()
+    }
+
+    /// Per image pixel: true when any of its samples hit geometry (a surface pixel).
+    pub fn surface_pixels(&self) -> Vec<bool> {
+        let s = self.sub.max(1);
+        let (w, h) = (self.width / s, self.height / s);
+        (0..w * h)
+            .map(|k| {
+                let (i, j) = (k % w, k / w);
+                (0..s).any(|b| {
+                    let row = (j * s + b) * self.width + i * s;
+                    self.pixels[row..row + s].iter().any(|p| matches!(p, PrimaryHit::Hit { .. }))
+                })
+            })
+            .collect()
+    }
 }
 
 /// What the ray through a pixel centre sees.

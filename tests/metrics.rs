@@ -1,5 +1,6 @@
 //! Metrics and ground truth: E(t), RMSE and relMSE on hand-computed arrays; the reference
-//! converges as 1/√M and knows its own noise; MIS and plain sampling agree; per-frame
+//! converges as 1/√M with independent points, faster with MIS and Sobol sets, knows its own
+//! noise either way, and stops at a noise target; MIS and plain sampling agree; per-frame
 //! importance sampling is unbiased against the reference.
 
 use crate::common::{run, scene_in, temp_dir, world_for};
@@ -10,7 +11,7 @@ use dibl_ecs::resources::{ActiveLights, PrimaryHit, Resources};
 use dibl_ecs::systems::geometry::LoadGeometry;
 use dibl_ecs::systems::metrics::{brightness, inconsistency, inconsistency_series, intensity, rel_mse, rmse, Intensity, REL_MSE_EPSILON};
 use dibl_ecs::systems::sampling::{draw_frame, Draw, XiPattern};
-use dibl_ecs::systems::shading::{self, render_reference, Reference, ReferenceImage, ReferenceParams};
+use dibl_ecs::systems::shading::{self, render_reference, PixelPoints, Reference, ReferenceImage, ReferenceParams};
 use glam::Vec3;
 
 #[test]
@@ -75,9 +76,27 @@ fn setup(width: u32, name: &str) -> (Resources, EnvMap, Distribution2D) {
     (res, env, dist)
 }
 
+fn reference_with(res: &Resources, env: &EnvMap, dist: &Distribution2D, config: Reference, seed: u64) -> ReferenceImage {
+    let p = ReferenceParams { config, seed };
+    render_reference(res.gbuffer.as_ref().unwrap(), env, dist, res.accel.as_ref(), &p, 0).expect("reference")
+}
+
 fn reference(res: &Resources, env: &EnvMap, dist: &Distribution2D, spp: u32, mis: bool, seed: u64) -> ReferenceImage {
-    let p = ReferenceParams { config: Reference { spp, mis, same_every_frame: true, shadows: true }, seed };
-    render_reference(res.gbuffer.as_ref().unwrap(), env, dist, res.accel.as_ref(), res.camera.width as usize, &p, 0).expect("reference")
+    reference_with(res, env, dist, Reference { spp, mis, ..Reference::default() }, seed)
+}
+
+fn independent(spp: u32) -> Reference {
+    Reference { spp, mis: false, points: PixelPoints::Independent, ..Reference::default() }
+}
+
+/// Per pixel, the mean luminance of `seeds` independent renders and its standard error.
+fn over_seeds(res: &Resources, env: &EnvMap, dist: &Distribution2D, config: Reference, seeds: u64, base: u64) -> (Vec<f64>, Vec<f64>) {
+    let runs: Vec<Vec<f32>> = (0..seeds).map(|s| lum(&reference_with(res, env, dist, config, base + s).mean)).collect();
+    let n = runs[0].len();
+    let k = seeds as f64;
+    let mean: Vec<f64> = (0..n).map(|i| runs.iter().map(|r| r[i] as f64).sum::<f64>() / k).collect();
+    let se = (0..n).map(|i| (runs.iter().map(|r| (r[i] as f64 - mean[i]).powi(2)).sum::<f64>() / (k - 1.0) / k).sqrt()).collect();
+    (mean, se)
 }
 
 fn lum(img: &[Vec3]) -> Vec<f32> {
@@ -85,51 +104,73 @@ fn lum(img: &[Vec3]) -> Vec<f32> {
 }
 
 #[test]
-fn reference_error_shrinks_as_one_over_sqrt_m_and_its_noise_estimate_is_right() {
+fn reference_error_shrinks_as_expected_and_its_noise_estimate_is_honest() {
     let (res, env, dist) = setup(16, "sqrt-m");
-    let (m, big) = (32u32, 8192u32);
-    let truth = lum(&reference(&res, &env, &dist, big, false, 999).mean);
-    let (mut mse, mut half, mut se2) = ([0.0f64; 2], 0.0f64, 0.0f64);
+    let m = 32u32;
+    let truth_img = reference_with(&res, &env, &dist, Reference { spp: 16384, ..Reference::default() }, 999);
+    let truth = lum(&truth_img.mean);
+    let zero = vec![0.0; truth.len()];
+    // The truth's own MSE (its half difference), taken off the measured MSEs below.
+    let truth_mse = rmse(&lum(&truth_img.half_diff), &zero).powi(2);
     let seeds = 16;
-    for seed in 0..seeds {
-        for (k, spp) in [m, 4 * m].into_iter().enumerate() {
-            let img = reference(&res, &env, &dist, spp, false, seed);
-            mse[k] += rmse(&lum(&img.mean), &truth).powi(2) / seeds as f64;
-            if k == 0 {
-                half += rmse(&lum(&img.half_diff), &vec![0.0; truth.len()]).powi(2) / seeds as f64;
-                se2 += img.stderr.iter().map(|&s| (s as f64).powi(2)).sum::<f64>() / truth.len() as f64 / seeds as f64;
-            }
+    let mut own = Vec::new();
+    for config in [independent(m), independent(4 * m), Reference { spp: m, ..Reference::default() }] {
+        let (mut mse, mut half) = (0.0f64, 0.0f64);
+        for seed in 0..seeds {
+            let img = reference_with(&res, &env, &dist, config, seed);
+            assert_eq!(img.spp, m.max(config.spp));
+            mse += rmse(&lum(&img.mean), &truth).powi(2) / seeds as f64;
+            half += rmse(&lum(&img.half_diff), &zero).powi(2) / seeds as f64;
         }
+        let actual = mse - truth_mse;
+        // The estimate from the two independently scrambled halves is honest, for
+        // independent points and for stratified ones alike.
+        let r = (half / actual).sqrt();
+        assert!((r - 1.0).abs() < 0.12, "{config:?}: estimated RMSE / actual = {r}");
+        own.push(actual);
     }
-    // Against a reference of R samples, E[MSE(M)] ∝ 1/M + 1/R.
-    let expect = ((1.0 / m as f64 + 1.0 / big as f64) / (0.25 / m as f64 + 1.0 / big as f64)).sqrt();
-    let ratio = (mse[0] / mse[1]).sqrt();
-    assert!((ratio / expect - 1.0).abs() < 0.1, "RMSE(M)/RMSE(4M) = {ratio}, expected {expect}");
-    // The reference's own estimates of its error: half-sample difference and standard error.
-    let own = mse[0] / (1.0 + m as f64 / big as f64);
-    for (what, est) in [("half-sample difference", half), ("standard error", se2)] {
-        let r = (est / own).sqrt();
-        assert!((r - 1.0).abs() < 0.12, "{what}: estimated RMSE / actual = {r}");
-    }
+    // Independent points: MSE ∝ 1/M.
+    let ratio = (own[0] / own[1]).sqrt();
+    assert!((ratio / 2.0 - 1.0).abs() < 0.1, "RMSE(M)/RMSE(4M) = {ratio}, expected 2");
+    // The default (MIS, Sobol) is well below independent light sampling at the same M.
+    assert!(own[2] < own[0] / 2.0, "MSE of the default {} against independent light sampling {}", own[2], own[0]);
+}
+
+#[test]
+fn a_noise_target_stops_when_reached_and_reports_where() {
+    let (res, env, dist) = setup(16, "noise-target");
+    let capped = reference_with(&res, &env, &dist, Reference { spp: 64, noise: Some(1e-9), ..Reference::default() }, 3);
+    assert_eq!(capped.spp, 64, "an unreachable target stops at the cap");
+    let coarse = reference_with(&res, &env, &dist, Reference { spp: 1 << 14, noise: Some(0.05), ..Reference::default() }, 3);
+    let fine = reference_with(&res, &env, &dist, Reference { spp: 1 << 14, noise: Some(0.005), ..Reference::default() }, 3);
+    assert!(coarse.noise <= 0.05 && fine.noise <= 0.005, "{} {}", coarse.noise, fine.noise);
+    assert!(coarse.spp < fine.spp && fine.spp < 1 << 14, "{} {}", coarse.spp, fine.spp);
+    // Doubling from 16: the sample count before the last was not enough.
+    let before = reference_with(&res, &env, &dist, Reference { spp: fine.spp / 2, ..Reference::default() }, 3);
+    assert!(before.noise > 0.005, "{} spp already reached {}", fine.spp / 2, before.noise);
+    // The rounds add up to the same estimate as one pass of the final count (up to the
+    // order of f64 sums).
+    let once = reference_with(&res, &env, &dist, Reference { spp: fine.spp, ..Reference::default() }, 3);
+    let worst = fine.mean.iter().zip(&once.mean).map(|(a, b)| (*a - *b).abs().max_element()).fold(0.0f32, f32::max);
+    assert!(worst < 1e-4, "progressive and one-pass estimates differ by {worst}");
 }
 
 #[test]
 fn mis_and_light_sampling_agree_and_threads_do_not_matter() {
     let (res, env, dist) = setup(12, "mis");
-    let plain = reference(&res, &env, &dist, 4096, false, 1);
-    let mis = reference(&res, &env, &dist, 4096, true, 2);
-    let (a, b) = (lum(&plain.mean), lum(&mis.mean));
+    let (a, sa) = over_seeds(&res, &env, &dist, independent(512), 8, 100);
+    let (b, sb) = over_seeds(&res, &env, &dist, Reference { spp: 512, ..Reference::default() }, 8, 200);
     let mut worst = 0.0f64;
     for i in 0..a.len() {
-        let s = ((plain.stderr[i] as f64).powi(2) + (mis.stderr[i] as f64).powi(2)).sqrt();
+        let s = (sa[i].powi(2) + sb[i].powi(2)).sqrt();
         if s > 0.0 {
-            worst = worst.max((a[i] - b[i]).abs() as f64 / s);
+            worst = worst.max((a[i] - b[i]).abs() / s);
         } else {
             assert_eq!(a[i], b[i], "pixel {i} without noise differs");
         }
     }
-    // 144 pixels: |z| < 4 has a false alarm rate of ~1 %.
-    assert!(worst < 4.0, "largest |z| between MIS and light sampling: {worst}");
+    // 144 pixels, t with 14 dof: |t| < 5 has a false alarm rate well under 1 %.
+    assert!(worst < 5.0, "largest |t| between MIS and light sampling: {worst}");
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| reference(&res, &env, &dist, 64, true, 3));
     assert_eq!(one, reference(&res, &env, &dist, 64, true, 3), "the image depends on the thread count");
 }
@@ -140,8 +181,8 @@ fn per_frame_importance_sampling_is_unbiased() {
     // reference: a z-test per pixel (Bonferroni over 64 pixels) and on the image mean.
     let (mut res, env, dist) = setup(8, "unbiased");
     let (n, seeds) = (16u32, 1024u64);
-    let truth = reference(&res, &env, &dist, 16384, false, 7);
-    let ref_lum = lum(&truth.mean);
+    let (ref_mean_px, ref_se) = over_seeds(&res, &env, &dist, Reference { spp: 4096, ..Reference::default() }, 4, 7);
+    let ref_lum: Vec<f32> = ref_mean_px.iter().map(|&x| x as f32).collect();
     let gb = res.gbuffer.take().unwrap();
     let hits: Vec<usize> = (0..gb.pixels.len()).filter(|&i| matches!(gb.pixels[i], PrimaryHit::Hit { .. })).collect();
     assert!(hits.len() > 40);
@@ -168,7 +209,7 @@ fn per_frame_importance_sampling_is_unbiased() {
     for &i in &hits {
         let mean = sum[i] / s;
         let var = (sq[i] / s - mean * mean).max(0.0) * s / (s - 1.0);
-        let se = (var / s + (truth.stderr[i] as f64).powi(2)).sqrt();
+        let se = (var / s + ref_se[i].powi(2)).sqrt();
         worst = worst.max((mean - ref_lum[i] as f64).abs() / se);
     }
     assert!(worst < 4.0, "largest per-pixel |z| = {worst}");
@@ -177,7 +218,7 @@ fn per_frame_importance_sampling_is_unbiased() {
         let m: Vec<f64> = img_means.iter().map(|x| x * scale).collect();
         let mu = m.iter().sum::<f64>() / s;
         let var = m.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (s - 1.0);
-        let ref_se = (hits.iter().map(|&i| (truth.stderr[i] as f64).powi(2)).sum::<f64>()).sqrt() / hits.len() as f64;
+        let ref_se = (hits.iter().map(|&i| ref_se[i].powi(2)).sum::<f64>()).sqrt() / hits.len() as f64;
         (mu - ref_mean) / (var / s + ref_se * ref_se).sqrt()
     };
     assert!(z_mean(1.0).abs() < 3.0, "image mean z = {}", z_mean(1.0));
@@ -190,8 +231,8 @@ fn common_random_numbers_repeat_the_noise_and_fresh_ones_do_not() {
     let (res, env, dist) = setup(8, "crn");
     let gb = res.gbuffer.as_ref().unwrap();
     let render = |same: bool, t: u32| {
-        let p = ReferenceParams { config: Reference { spp: 16, mis: false, same_every_frame: same, shadows: true }, seed: 1 };
-        render_reference(gb, &env, &dist, res.accel.as_ref(), 8, &p, t).expect("reference").mean
+        let p = ReferenceParams { config: Reference { spp: 16, same_every_frame: same, ..Reference::default() }, seed: 1 };
+        render_reference(gb, &env, &dist, res.accel.as_ref(), &p, t).expect("reference").mean
     };
     assert_eq!(render(true, 0), render(true, 5), "same_every_frame: the same map gives the same image in any frame");
     assert_ne!(render(false, 0), render(false, 5));

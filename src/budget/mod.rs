@@ -60,6 +60,9 @@ impl Estimate {
     pub fn of(scene: &Scene) -> Estimate {
         let (w, h) = (scene.camera.width as u64, scene.camera.height as u64);
         let pixels = w * h;
+        let n_sub = scene.camera.pixel_samples.max(1) as u64;
+        // The G-buffer, the shaders' sample grid and the masks hold one entry per primary sample.
+        let grid = pixels * n_sub;
         let rendered = scene.run.frames.end.saturating_sub(scene.run.frames.start) as u64;
         let geometry = !scene.geometry.is_empty();
         let lights = geometry && scene.schedule.shading.uses_lights();
@@ -70,11 +73,18 @@ impl Estimate {
                 what: format!("framebuffer ({w}×{h} RGB f32)"), bytes: pixels * size_of::<Vec3>() as u64, field: "camera.width/height"
             },
             Term {
-                what: format!("G-buffer ({w}×{h} primary hits)"),
-                bytes: pixels * size_of::<PrimaryHit>() as u64,
-                field: "camera.width/height",
+                what: format!("G-buffer ({w}×{h}×{n_sub} primary hits)"),
+                bytes: grid * size_of::<PrimaryHit>() as u64,
+                field: "camera.width/height/pixel_samples",
             },
         ];
+        if n_sub > 1 {
+            terms.push(Term {
+                what: format!("the sample grid before the box filter ({w}×{h}×{n_sub} RGB f32)"),
+                bytes: grid * size_of::<Vec3>() as u64,
+                field: "camera.pixel_samples",
+            });
+        }
         if scene.output.formats.contains(&Format::Gif) {
             terms.push(Term {
                 what: format!("GIF previews ({rendered} frames of {w}×{h} RGBA)"),
@@ -89,6 +99,15 @@ impl Estimate {
                 what: format!("the reference's intensities ({f} frames × 2 of {w}×{h} f32)"),
                 bytes: f * 2 * pixels * 4,
                 field: "camera.width/height",
+            });
+        }
+        if geometry && scene.schedule.shading.samples_per_pixel().is_some() {
+            // Two half-sample sums (RGB f64) per primary sample, and the estimate and its
+            // half difference (RGB f32) on the sample grid.
+            terms.push(Term {
+                what: format!("the per-pixel estimator's sums ({w}×{h}×{n_sub} samples)"),
+                bytes: grid * (2 * 24 + 2 * size_of::<Vec3>() as u64),
+                field: "shading",
             });
         }
         if geometry {
@@ -113,7 +132,8 @@ impl Estimate {
         if reuse && sampled {
             // At most every light alive at once: the bound, whatever lifetimes the clustering finds.
             let n = scene.schedule.clusterer.lights_made(scene.frame_count, scene.schedule.sampler.samples_per_frame(), 1.0) as u64;
-            let words = w.div_ceil(8) * h.div_ceil(8);
+            let s = scene.camera.pixel_samples.max(1).isqrt() as u64;
+            let words = (w * s).div_ceil(8) * (h * s).div_ceil(8);
             terms.push(Term {
                 what: format!("visibility masks (at most {n} lights alive)"),
                 bytes: n * words * 8,

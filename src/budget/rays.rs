@@ -144,7 +144,7 @@ pub fn estimate_rays(scene: &Scene) -> Result<RayEstimate> {
     let (Some(accel), Some(gbuffer)) = (res.accel.as_ref(), res.gbuffer.as_ref()) else {
         return Ok(RayEstimate::known(0.0, "nothing to shadow".into()));
     };
-    let blocks = blocks(gbuffer, res.camera.width as usize);
+    let blocks = blocks(gbuffer, gbuffer.width);
     let mut samples: Vec<Sample> = world.query::<&Sample>().iter().copied().filter(|s| frames.contains(&s.frame) || reuse).collect();
     samples.sort_by_key(|s| s.id);
     let n = samples.len();
@@ -152,7 +152,7 @@ pub fn estimate_rays(scene: &Scene) -> Result<RayEstimate> {
         return Ok(RayEstimate::known(0.0, "the environment has no light to sample".into()));
     }
     let step = n.div_ceil(PROBE_DIRECTIONS);
-    if let Some((env, cos)) = shading.environment_and_cosine_samples() {
+    if let Some((env, cos)) = shading.environment_and_cosine_samples(scene.camera.pixel_samples) {
         // Per pixel and frame: a ray for each environment sample with n·ω > 0 (the share
         // from the frames' pdfs, pooled over the rendered frames) and for each cosine sample.
         let dirs: Vec<Vec3A> = samples.iter().step_by(n.div_ceil(PROBE_DIRECTIONS / 4)).map(|s| Vec3A::from(s.dir)).collect();

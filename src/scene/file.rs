@@ -61,6 +61,20 @@ pub struct CameraConfig {
     pub width: u32,
     /// Image height, pixels.
     pub height: u32,
+    /// Primary rays per pixel, N = s² (1, 4, 9, 16, …): an s × s grid of strata, one
+    /// jittered ray in each, averaged by a box filter. The positions are the same in every
+    /// frame and for every shading, the reference included. 1 (the default) is one ray
+    /// through the pixel centre.
+    #[serde(default = "one_sample", skip_serializing_if = "is_one_sample")]
+    pub pixel_samples: u32,
+}
+
+fn one_sample() -> u32 {
+    1
+}
+
+fn is_one_sample(n: &u32) -> bool {
+    *n == 1
 }
 
 fn up() -> V3 {

@@ -129,7 +129,16 @@ fn camera(c: &CameraConfig) -> Result<(), Invalid> {
         return fail("camera.fov_y", format!("must be in (0, 180) degrees, got {}", c.fov_y));
     }
     count("camera.width", c.width as u64, 1, MAX_SIDE as u64)?;
-    count("camera.height", c.height as u64, 1, MAX_SIDE as u64)
+    count("camera.height", c.height as u64, 1, MAX_SIDE as u64)?;
+    count("camera.pixel_samples", c.pixel_samples as u64, 1, 1024)?;
+    let s = c.pixel_samples.isqrt();
+    if s * s != c.pixel_samples {
+        return fail(
+            "camera.pixel_samples",
+            format!("must be a square (1, 4, 9, 16, …: an s × s grid of strata), got {}; nearest: {} or {}", c.pixel_samples, s * s, (s + 1) * (s + 1)),
+        );
+    }
+    Ok(())
 }
 
 fn geometry(field: &str, g: &GeometryConfig) -> Result<(), Invalid> {

@@ -8,7 +8,7 @@
 //! `(1/N) Σ (|d(t)| + 1)|d(t) − d(t+1)|` the E(t) a perfect method would still score.
 
 use super::{inconsistency, Look};
-use crate::resources::{PrimaryHit, Resources};
+use crate::resources::Resources;
 use crate::scene::Scene;
 use crate::schedule::{Role, System};
 use crate::scoring::ReferenceNoise;
@@ -54,7 +54,7 @@ impl System for RecordReference {
             .ok_or_else(|| fail("the shader gave no half-sample difference (ground truth must estimate its own noise)"))?;
         let n = res.framebuffer.len();
         let mask: Option<Vec<bool>> = (t == res.frames.start).then(|| {
-            res.gbuffer.as_ref().map(|g| g.pixels.iter().map(|h| matches!(h, PrimaryHit::Hit { .. })).collect()).unwrap_or(vec![false; n])
+            res.gbuffer.as_ref().map(|g| g.surface_pixels()).unwrap_or(vec![false; n])
         });
         let truth = Arc::make_mut(res.truth.get_or_insert_with(Default::default));
         if truth.intensities.len() != t as usize {

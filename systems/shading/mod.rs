@@ -5,11 +5,11 @@
 //! | (always, with geometry) | `build_bvh` | `bvh.rs` |
 //! | (always) | `trace_primary` | `primary.rs` |
 //! | `Tiles(tile_size: 16, shadows: true)` | `shade_tiles` | `tiles.rs` |
-//! | `Reference(spp: 1024, mis: false, same_every_frame: true, shadows: true)` | `shade_reference` | `reference.rs` |
+//! | `Reference(spp: 1024, mis: true, points: Sobol, same_every_frame: true, shadows: true)` | `shade_reference` | `reference.rs` |
 //!
-//! `Reference` is ground truth (per-pixel importance sampling of the frame's environment)
-//! and, with a small `spp` and fresh random numbers, the per-pixel importance-sampling
-//! method. It needs no lights: a schedule with it skips sampling, clustering and
+//! `Reference` is ground truth (per-pixel sampling of the frame's environment and the
+//! cosine lobe, MIS-combined, on stratified sample sets) and, with a small `spp` and fresh
+//! random numbers, the per-pixel Monte Carlo method. It needs no lights: a schedule with it skips sampling, clustering and
 //! activation ([`ShadingConfig::uses_lights`]).
 
 mod bvh;
@@ -20,7 +20,7 @@ mod visibility;
 
 pub use bvh::BuildBvh;
 pub use primary::TracePrimary;
-pub use reference::{render_reference, Reference, ReferenceImage, ReferenceParams, ShadeReference, PIXEL_FILTER};
+pub use reference::{render_reference, PixelPoints, Reference, ReferenceImage, ReferenceParams, ShadeReference, PIXEL_FILTER};
 pub use tiles::{shade_frame, shade_frame_with, ShadeTiles, Tiles};
 pub use visibility::CacheVisibility;
 
@@ -69,7 +69,15 @@ impl ShadingConfig {
     pub fn validate(&self, field: &str) -> Result<(), Invalid> {
         match self {
             ShadingConfig::Tiles(p) => count(&format!("{field}.tile_size"), p.tile_size as u64, 1, 4096),
-            ShadingConfig::Reference(p) => count(&format!("{field}.spp"), p.spp as u64, 1, 1 << 24),
+            ShadingConfig::Reference(p) => {
+                count(&format!("{field}.spp"), p.spp as u64, 1, 1 << 24)?;
+                match p.noise {
+                    Some(x) if !(x.is_finite() && x > 0.0) => {
+                        Err((format!("{field}.noise"), format!("must be a finite relative noise > 0 (e.g. 0.002), got {x}")))
+                    }
+                    _ => Ok(()),
+                }
+            }
         }
     }
 
@@ -107,12 +115,13 @@ impl ShadingConfig {
         }
     }
 
-    /// For shaders that sample per pixel: how many of a pixel's samples come from the
-    /// environment's pdf and how many from the cosine lobe (`None` for shaders lit by lights).
-    pub fn environment_and_cosine_samples(&self) -> Option<(u32, u32)> {
+    /// For shaders that sample per pixel: how many of a primary sample's samples (at most)
+    /// come from the environment's pdf and how many from the cosine lobe, with
+    /// `pixel_samples` primary samples per pixel (`None` for shaders lit by lights).
+    pub fn environment_and_cosine_samples(&self, pixel_samples: u32) -> Option<(u32, u32)> {
         match self {
             ShadingConfig::Tiles(_) => None,
-            ShadingConfig::Reference(p) => Some(p.split()),
+            ShadingConfig::Reference(p) => Some(p.split(pixel_samples)),
         }
     }
 
@@ -155,14 +164,24 @@ impl ShadingConfig {
             ("tiles", ShadingConfig::Tiles(Tiles::default())),
             ("tiles-small-no-shadows", ShadingConfig::Tiles(Tiles { tile_size: 5, shadows: false })),
             ("reference", ShadingConfig::Reference(Reference { spp: 64, ..Reference::default() })),
-            ("reference-mis-fresh", ShadingConfig::Reference(Reference { spp: 64, mis: true, same_every_frame: false, shadows: true })),
+            (
+                "reference-independent-fresh",
+                ShadingConfig::Reference(Reference {
+                    spp: 64,
+                    mis: false,
+                    points: PixelPoints::Independent,
+                    same_every_frame: false,
+                    ..Reference::default()
+                }),
+            ),
+            ("reference-noise-target", ShadingConfig::Reference(Reference { spp: 256, noise: Some(0.05), ..Reference::default() })),
         ]
     }
 
     /// The per-frame system for this config; `seed` is the schedule's.
     pub fn build(&self, seed: u64) -> Box<dyn System> {
         match *self {
-            ShadingConfig::Tiles(params) => Box::new(ShadeTiles { params }),
+            ShadingConfig::Tiles(params) => Box::new(ShadeTiles::new(params)),
             ShadingConfig::Reference(config) => Box::new(ShadeReference::new(ReferenceParams { config, seed })),
         }
     }

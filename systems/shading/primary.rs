@@ -1,6 +1,7 @@
-//! `trace_primary` — one ray through each pixel centre, once for the static camera; the
-//! hits form the [`GBuffer`] every frame reuses. Without geometry every pixel is a miss
-//! and no ray is traced. No parameters.
+//! `trace_primary` — the primary rays, once for the static camera: one through each pixel
+//! centre, or `camera.pixel_samples` jittered ones per pixel (one per stratum of an s × s
+//! grid); the hits form the [`GBuffer`] every frame reuses. Without geometry every sample is
+//! a miss and no ray is traced. No parameters of its own.
 
 use crate::resources::{GBuffer, PrimaryHit, Resources};
 use crate::schedule::{Role, System};
@@ -23,18 +24,21 @@ impl System for TracePrimary {
     }
 
     fn params(&self) -> serde_json::Value {
-        "pixel centres, static camera".into()
+        "camera.pixel_samples per pixel (1: the centre), static camera".into()
     }
 
     fn run(&mut self, _world: &mut World, res: &mut Resources) -> Result<()> {
         let cam = res.camera;
         let accel = res.accel.as_ref();
-        let (w, h) = (cam.width as usize, cam.height as usize);
+        let s = cam.sub as usize;
+        let (w, h) = (cam.width as usize * s, cam.height as usize * s);
         let eye = Vec3A::from(cam.eye);
         let mut pixels = crate::budget::try_vec(w * h, PrimaryHit::Miss { dir: Vec3::Z }, "the G-buffer")?;
         let hit_of = |k: usize| -> PrimaryHit {
             {
-                let dir = cam.ray_dir((k % w) as f32 + 0.5, (k / w) as f32 + 0.5);
+                let (gx, gy) = ((k % w) as u32, (k / w) as u32);
+                let (x, y) = cam.sample_position(gx / s as u32, gy / s as u32, gx % s as u32, gy % s as u32);
+                let dir = cam.ray_dir(x, y);
                 let Some((accel, hit)) = accel.and_then(|a| a.intersect(eye, dir.into()).map(|h| (a, h))) else {
                     return PrimaryHit::Miss { dir };
                 };
@@ -72,7 +76,7 @@ impl System for TracePrimary {
         pixels.par_iter_mut().enumerate().with_min_len(256).for_each(|(k, px)| *px = hit_of(k));
         let hits = pixels.iter().filter(|p| matches!(p, PrimaryHit::Hit { .. })).count();
         res.stats.primary_rays = if accel.is_some() { (w * h) as u64 } else { 0 };
-        res.gbuffer = Some(GBuffer { pixels, hits });
+        res.gbuffer = Some(GBuffer { pixels, hits, width: w, height: h, sub: s });
         Ok(())
     }
 }

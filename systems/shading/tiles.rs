@@ -51,6 +51,15 @@ impl Default for Tiles {
 pub struct ShadeTiles {
     /// The parameters.
     pub params: Tiles,
+    /// The sample-grid buffer, kept between frames (used with sub-pixel samples only).
+    grid: Vec<Vec3>,
+}
+
+impl ShadeTiles {
+    /// The system with these parameters.
+    pub fn new(params: Tiles) -> Self {
+        ShadeTiles { params, grid: Vec::new() }
+    }
 }
 
 impl System for ShadeTiles {
@@ -72,13 +81,21 @@ impl System for ShadeTiles {
         let gbuffer =
             res.gbuffer.as_ref().ok_or_else(|| Error::System { system: "shade_tiles", message: "trace_primary did not run".into() })?;
         let Tiles { tile_size, shadows } = self.params;
-        if res.framebuffer.len() != gbuffer.pixels.len() {
-            res.framebuffer = crate::budget::try_vec(gbuffer.pixels.len(), Vec3::ZERO, "the framebuffer")?;
+        // With sub-pixel samples, the frame is shaded on the sample grid and box-filtered.
+        let mut grid = if gbuffer.sub > 1 { std::mem::take(&mut self.grid) } else { std::mem::take(&mut res.framebuffer) };
+        if grid.len() != gbuffer.pixels.len() {
+            grid = crate::budget::try_vec(gbuffer.pixels.len(), Vec3::ZERO, "the framebuffer")?;
         }
         let accel = if shadows { res.accel.as_ref() } else { None };
-        let (w, h) = (res.camera.width as usize, res.camera.height as usize);
+        let (w, h) = (gbuffer.width, gbuffer.height);
         let vis = if shadows { res.visibility.as_ref() } else { None };
-        let rays = shade_frame_with(gbuffer, &env, &res.active, accel, vis, w, h, tile_size as usize, &mut res.framebuffer);
+        let rays = shade_frame_with(gbuffer, &env, &res.active, accel, vis, w, h, tile_size as usize, &mut grid);
+        if gbuffer.sub > 1 {
+            res.framebuffer = gbuffer.resolve(grid.clone());
+            self.grid = grid;
+        } else {
+            res.framebuffer = grid;
+        }
         res.stats.shadow_rays.push(rays + vis.map_or(0, |v| v.rays_this_frame));
         Ok(())
     }

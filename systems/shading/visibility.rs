@@ -44,7 +44,7 @@ impl System for CacheVisibility {
         let live: std::collections::HashSet<u32> = res.active.ids.iter().copied().collect();
         cache.masks.retain(|id, _| live.contains(id));
         let new: Vec<usize> = (0..res.active.len()).filter(|&j| !cache.masks.contains_key(&res.active.ids[j])).collect();
-        let (w, h) = (res.camera.width as usize, res.camera.height as usize);
+        let (w, h) = (gbuffer.width, gbuffer.height);
         let words = VisibilityCache::words(w, h);
         // Work items are (new light, run of words), so a frame with only a few new lights
         // still keeps every thread busy; each item fills its own words of the mask.
