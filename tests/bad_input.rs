@@ -51,6 +51,11 @@ fn ron_errors_are_located() {
     // negative count
     let e = parse(&ok.replace("samples: 8", "samples: -8")).unwrap_err();
     assert!(e.starts_with("s.ron:6:"), "{e}");
+    // sub-pixel samples that are no s × s grid, and a noise target that cannot be reached
+    let e = parse(&ok.replace("height: 12", "height: 12, pixel_samples: 8")).unwrap_err();
+    assert!(e.contains("camera.pixel_samples") && e.contains("4 or 9"), "{e}");
+    let e = parse(&ok.replace("clusterer: PerFrame", "clusterer: PerFrame, shading: Reference(noise: Some(-1.0))")).unwrap_err();
+    assert!(e.contains("schedule.shading.noise"), "{e}");
 }
 
 #[test]

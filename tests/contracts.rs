@@ -257,15 +257,17 @@ fn every_shader_with_every_light_source_passes_the_white_furnace() {
     // estimator's samples per pixel (lights alive per frame, or spp); a · 1.5/√M is 3σ of the
     // mean of a cosine-weighted M-sample estimate (σ ≈ 1.3a/√M per pixel, less after
     // averaging), and the cap a/5 rejects every normalisation error (π, 2, 4π) by far.
+    // With sub-pixel samples (box filter), pixels wholly on the sphere or wholly off it obey
+    // the same rules; silhouette pixels mix the two.
     let dir = temp_dir("contract-furnace");
     let a = 0.5;
     for (shader, shading) in ShadingConfig::presets() {
-        for source in light_sources(&shading) {
+        for (source, pixel_samples) in light_sources(&shading).into_iter().flat_map(|s| [(s.clone(), 1), (s, 4)]) {
             let clusterer = source.as_ref().map_or(ClustererConfig::PerFrame, |s| s.1.clone());
-            let label = format!("{shader} × {}", source.as_ref().map_or("its own samples", |s| s.0));
+            let label = format!("{shader} × {}, {pixel_samples} rays/pixel", source.as_ref().map_or("its own samples", |s| s.0));
             let text = format!(
                 r#"Scene(name: "furnace",
-                    camera: (eye: (0.0, 0.0, 4.0), target: (0.0, 0.0, 0.0), fov_y: 40.0, width: 24, height: 24),
+                    camera: (eye: (0.0, 0.0, 4.0), target: (0.0, 0.0, 0.0), fov_y: 40.0, width: 24, height: 24, pixel_samples: {pixel_samples}),
                     geometry: [ Sphere(center: (0.0, 0.0, 0.0), radius: 1.0, albedo: ({a}, {a}, {a}), segments: 32) ],
                     environment: Constant(radiance: (1.0, 1.0, 1.0), frames: 2),
                     output: (formats: []),
@@ -275,6 +277,7 @@ fn every_shader_with_every_light_source_passes_the_white_furnace() {
             );
             let (_, res, frames) = play_frames(&text, &dir);
             let gb = res.gbuffer.as_ref().expect("G-buffer");
+            let hits = hit_fractions(gb);
             let m = match shading.samples_per_pixel() {
                 Some(spp) => spp as f64,
                 None => {
@@ -286,10 +289,11 @@ fn every_shader_with_every_light_source_passes_the_white_furnace() {
             for (t, img) in frames.iter().enumerate() {
                 assert!(img.iter().all(|c| c.is_finite()), "{label}: non-finite pixel in frame {t}");
                 let mut lit = Vec::new();
-                for (p, c) in gb.pixels.iter().zip(img) {
-                    match p {
-                        PrimaryHit::Hit { .. } => lit.push(luminance(*c) as f64),
-                        PrimaryHit::Miss { .. } => assert_eq!(*c, Vec3::ONE, "{label}: background must show the environment"),
+                for (&h, c) in hits.iter().zip(img) {
+                    if h == 1.0 {
+                        lit.push(luminance(*c) as f64);
+                    } else if h == 0.0 {
+                        assert_eq!(*c, Vec3::ONE, "{label}: background must show the environment");
                     }
                 }
                 assert!(lit.len() > 100, "{label}: the sphere covers {} pixels", lit.len());
@@ -300,19 +304,35 @@ fn every_shader_with_every_light_source_passes_the_white_furnace() {
     }
 }
 
+/// Per image pixel, the fraction of its primary samples that hit geometry.
+fn hit_fractions(gb: &dibl_ecs::resources::GBuffer) -> Vec<f64> {
+    let s = gb.sub;
+    let (w, h) = (gb.width / s, gb.height / s);
+    (0..w * h)
+        .map(|k| {
+            let (i, j) = (k % w, k / w);
+            let hit = (0..s * s)
+                .filter(|q| matches!(gb.pixels[(j * s + q / s) * gb.width + i * s + q % s], PrimaryHit::Hit { .. }))
+                .count();
+            hit as f64 / (s * s) as f64
+        })
+        .collect()
+}
+
 #[test]
 fn where_reuse_is_scheduled_it_is_bit_identical_to_tracing() {
     // A box over a ground plane under a moving sun: shadows everywhere. For every shader and
     // light source whose schedule keeps visibility masks, the frames equal those of tracing
     // every shadow ray (`--no-reuse`), bit for bit.
+    // Also with sub-pixel samples (a mask bit per sample).
     let dir = temp_dir("contract-reuse");
     let mut checked = 0;
     for (shader, shading) in ShadingConfig::presets() {
-        for source in light_sources(&shading) {
+        for (source, pixel_samples) in light_sources(&shading).into_iter().flat_map(|s| [(s.clone(), 1), (s, 9)]) {
             let clusterer = source.as_ref().map_or(ClustererConfig::PerFrame, |s| s.1.clone());
             let text = format!(
                 r#"Scene(name: "reuse",
-                    camera: (eye: (4.0, 3.0, 6.0), target: (0.0, 0.5, 0.0), fov_y: 40.0, width: 24, height: 16),
+                    camera: (eye: (4.0, 3.0, 6.0), target: (0.0, 0.5, 0.0), fov_y: 40.0, width: 24, height: 16, pixel_samples: {pixel_samples}),
                     geometry: [
                         Plane(center: (0.0, 0.0, 0.0), normal: (0.0, 1.0, 0.0), size: 20.0, albedo: (0.5, 0.5, 0.5)),
                         Box(min: (-1.0, 0.0, -1.0), max: (1.0, 1.5, 1.0), albedo: (0.7, 0.3, 0.2)),
@@ -327,7 +347,7 @@ fn where_reuse_is_scheduled_it_is_bit_identical_to_tracing() {
             if !build_schedule(&scene).entries().iter().any(|e| e.system == "cache_visibility") {
                 continue;
             }
-            let label = format!("{shader} × {}", source.as_ref().map_or("-", |s| s.0));
+            let label = format!("{shader} × {}, {pixel_samples} rays/pixel", source.as_ref().map_or("-", |s| s.0));
             let (_, _, with) = play_frames(&text, &dir);
             let (mut world, mut res, mut sched) = {
                 let scene =
@@ -347,5 +367,5 @@ fn where_reuse_is_scheduled_it_is_bit_identical_to_tracing() {
             checked += 1;
         }
     }
-    assert!(checked >= 2, "reuse was scheduled for {checked} combinations only");
+    assert!(checked >= 4, "reuse was scheduled for {checked} combinations only");
 }

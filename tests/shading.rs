@@ -217,3 +217,58 @@ fn beam_culling_of_shadow_bundles_changes_no_pixel() {
     assert!(culled == res.framebuffer, "culling changed pixels");
     assert!(culled_rays < res.stats.shadow_rays[1], "the cull traced {culled_rays} rays, tracing all {}", res.stats.shadow_rays[1]);
 }
+
+#[test]
+fn pixel_samples_box_filter_a_pixel_to_its_coverage() {
+    // A square facing the camera, its left edge at x = 0.37 crossing the image vertically,
+    // under a constant environment 1: every sample on the square shades to the same v (same
+    // normal, same lights), every other sample shows 1. So each pixel is exactly
+    // v·f + (1 − f), f the fraction of its samples on the square; with 4 × 4 strata the mean f
+    // along the edge column is the analytic coverage of that column's pixels.
+    let scene = |n: u32| {
+        format!(
+            r#"Scene(name: "edge",
+            camera: (eye: (0.0, 0.0, 4.0), target: (0.0, 0.0, 0.0), fov_y: 40.0, width: 32, height: 24, pixel_samples: {n}),
+            geometry: [ Plane(center: (2.37, 0.0, 0.0), normal: (0.0, 0.0, 1.0), size: 4.0, albedo: (0.5, 0.5, 0.5)) ],
+            environment: Constant(radiance: (1.0, 1.0, 1.0)),
+            schedule: (seed: 4, sampler: Importance(samples: 64), clusterer: PerFrame))"#
+        )
+    };
+    let render = |n: u32| {
+        let (mut world, mut res) = prepare(&scene(n), &format!("edge-{n}"));
+        let sched = res.scene.schedule.clone();
+        let mut sampler = sched.sampler.build(sched.seed);
+        let mut clusterer = sched.clusterer.build(sched.seed);
+        run(&mut world, &mut res, &mut [sampler.as_mut(), clusterer.as_mut(), &mut ActivateLights]);
+        shade(&mut world, &mut res, false);
+        let gb = res.gbuffer.as_ref().unwrap();
+        let v = gb.pixels.iter().zip(&res.framebuffer).find(|(p, _)| matches!(p, PrimaryHit::Hit { .. })).map(|(_, c)| c.y);
+        (res.framebuffer.clone(), v, res.camera)
+    };
+    let (one, v1, _) = render(1);
+    let v1 = v1.expect("the square is in view");
+    assert!(one.iter().all(|c| c.y == v1 || c.y == 1.0), "one ray per pixel: every pixel is either the square or the sky");
+    let (img, _, cam) = render(16);
+    // The edge's image column: x = 0.37 at depth 4 on a 32-wide image.
+    let half_w = 4.0 * (20f32).to_radians().tan() * 32.0 / 24.0;
+    let edge = (0.37 / half_w + 1.0) * 0.5 * cam.width as f32;
+    let col = edge.floor() as usize;
+    let coverage = 1.0 - edge.fract();
+    let (mut sum, mut rows) = (0.0f32, 0);
+    for y in 0..cam.height as usize {
+        let f = (1.0 - img[y * 32 + col].y) / (1.0 - v1);
+        assert!((-1e-4..=1.0 + 1e-4).contains(&f), "row {y}: coverage {f}");
+        // A whole number of sixteenths: each sample counts 1/16.
+        assert!((f * 16.0 - (f * 16.0).round()).abs() < 1e-3, "row {y}: {f} is not a box filter of 16 samples");
+        sum += f;
+        rows += 1;
+    }
+    let mean = sum / rows as f32;
+    assert!(mean > 0.02 && mean < 0.98, "the edge column is a mix: {mean}");
+    assert!((mean - coverage).abs() < 0.06, "mean coverage of the edge column {mean}, exact {coverage}");
+    // Away from the edge, pixels are whole: the same values as with one ray.
+    for y in 0..24 {
+        assert_eq!(img[y * 32 + 2].y, 1.0);
+        assert!((img[y * 32 + 30].y - v1).abs() < 1e-6);
+    }
+}

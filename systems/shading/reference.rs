@@ -6,7 +6,7 @@
 //! | `spp` | u32 | 1024 | M, samples per pixel (with `noise`, the most a frame may use) |
 //! | `mis` | bool | `true` | half the samples from the environment, half from the cosine lobe, combined by the balance heuristic |
 //! | `points` | `Sobol` \| `Independent` | `Sobol` | each pixel's sample sets: Owen-scrambled Sobol (stratified in 2-D) or independent uniform points |
-//! | `noise` | f32 (optional) | none | target relative noise: keep doubling the samples per pixel (from 16) until the frame's own RMSE estimate ÷ its mean surface luminance is at most this, or `spp` is reached |
+//! | `noise` | `Some(f32)` \| `None` | `None` | target relative noise (e.g. `Some(0.002)`): keep doubling the samples per pixel (from 16) until the frame's own RMSE estimate ÷ its mean surface luminance is at most this, or `spp` is reached |
 //! | `same_every_frame` | bool | `true` | the same sample sets in every frame (per pixel) |
 //! | `shadows` | bool | `true` | trace an any-hit shadow ray per sample with `n·ω > 0` |
 //!
