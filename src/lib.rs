@@ -14,7 +14,9 @@
 //! - [`envmap`], [`geometry`], [`camera`], [`color`], [`rng`], [`io`]: the framework's
 //!   shared machinery;
 //! - [`systems`]: the systems themselves, one folder per family (see `systems/mod.rs`);
-//! - [`app`]: `play`, `plan` and `vem`, the entry points the CLI calls.
+//! - [`app`]: `play`, `plan` and `vem`, the entry points the CLI calls;
+//! - [`compare`] (with [`stats`] for its confidence intervals): scoring every method of a
+//!   scene against ground truth.
 //!
 //! Conventions (lat-long mapping, pdfs, camera) are set out in `docs/design.md`.
 #![warn(missing_docs)]
@@ -38,6 +40,7 @@ pub mod rng;
 pub mod scene;
 pub mod schedule;
 pub mod scoring;
+pub mod stats;
 
 #[path = "../systems/mod.rs"]
 pub mod systems;
