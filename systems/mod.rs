@@ -37,6 +37,25 @@ pub mod shading;
 use crate::scene::{Format, Scene, Scoring};
 use crate::schedule::{Schedule, Stage};
 
+/// Lights are needed only to light geometry, and only by a shader that uses them.
+fn needs_lights(scene: &Scene) -> bool {
+    !scene.geometry.is_empty() && scene.schedule.shading.uses_lights()
+}
+
+/// True when the scene's run samples and clusters lights of its own (what
+/// [`build_schedule`] schedules the sampler and clusterer for): with geometry, a shader that
+/// uses lights and no light file.
+pub fn draws_lights(scene: &Scene) -> bool {
+    needs_lights(scene) && scene.run.lights.is_none()
+}
+
+/// True when the scene's run depends on its schedule's seed, asked of the families through
+/// [`ScheduleConfig::uses_seed`](crate::scene::ScheduleConfig::uses_seed): `compare --seeds`
+/// runs the others once.
+pub fn uses_seed(scene: &Scene) -> bool {
+    scene.schedule.uses_seed(draws_lights(scene))
+}
+
 /// Build the schedule a scene needs, asking each family's config what it needs (never
 /// matching another family's variants):
 /// - no geometry → no meshes, no BVH, no lights (nothing is lit; the image is the
@@ -53,8 +72,7 @@ pub fn build_schedule(scene: &Scene) -> Schedule {
     let seed = sched.seed;
     let from_file = scene.run.lights.is_some();
     let geometry = !scene.geometry.is_empty();
-    // Lights are needed only to light geometry, and only by a shader that uses them.
-    let lights = geometry && sched.shading.uses_lights();
+    let lights = needs_lights(scene);
     s.add(Stage::Preprocess, environment::LoadEnvironment { all_frames: lights && !from_file });
     if geometry {
         s.add(Stage::Preprocess, geometry::LoadGeometry);

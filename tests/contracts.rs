@@ -349,3 +349,91 @@ fn where_reuse_is_scheduled_it_is_bit_identical_to_tracing() {
     }
     assert!(checked >= 2, "reuse was scheduled for {checked} combinations only");
 }
+
+// ---------------------------------------------------------------------------------------
+// The seed
+
+/// Every family says truly whether its output depends on the schedule's seed (what
+/// `compare --seeds` asks to know which variants to repeat): for every preset, another seed
+/// changes the output exactly when `uses_seed` says so. Each family is tested on its own
+/// input held fixed: the sampler on the map, the clusterer on the same samples, the shader on
+/// the same active lights.
+#[test]
+fn every_family_says_truly_whether_it_uses_the_seed() {
+    let dir = temp_dir("contract-seed");
+    write_test_map(&dir);
+    for (name, preset) in SamplerConfig::presets() {
+        let text = |seed: u64| {
+            format!(
+                r#"Scene(name: "s", {SMALL_GEOMETRY} environment: Rotating(path: "map.exr", frames: 2, turns: 0.5),
+                    schedule: (seed: {seed}, sampler: {}, clusterer: PerFrame))"#,
+                to_ron(&preset)
+            )
+        };
+        let (a, b) = (samples_of(&preprocess(&text(3), &dir).0), samples_of(&preprocess(&text(4), &dir).0));
+        assert_eq!(format!("{a:?}") != format!("{b:?}"), preset.uses_seed(), "sampler {name}: uses_seed() = {}", preset.uses_seed());
+    }
+    let mut clusterers = ClustererConfig::presets();
+    let mut own = dibl_ecs::systems::clustering::KMeans::paper(24);
+    own.seed = Some(7);
+    clusterers.push(("kmeans-own-seed", ClustererConfig::KMeans(own)));
+    for (name, preset) in clusterers {
+        let text = format!(
+            r#"Scene(name: "c", {SMALL_GEOMETRY}
+                environment: SunSky(width: 32, height: 16, frames: 4, sun_path: [(90.0, 20.0), (200.0, 50.0)]),
+                schedule: (seed: 5, sampler: Importance(samples: 256), clusterer: {}))"#,
+            to_ron(&preset)
+        );
+        let (world, _, _) = preprocess(&text, &dir);
+        let samples = samples_of(&world);
+        let lights = |seed: u64| {
+            let (mut w, mut res) = world_for(scene_in(&text, &dir), &dir.join("out"));
+            w.spawn_batch(samples.iter().map(|s| (*s,)));
+            preset.build(seed).run(&mut w, &mut res).unwrap_or_else(|e| panic!("{name}: {e}"));
+            format!("{:?}", lights_of(&w))
+        };
+        let (a, b) = (lights(5), lights(6));
+        assert_eq!(a, lights(5), "{name}: lights differ between runs");
+        assert_eq!(a != b, preset.uses_seed(), "clusterer {name}: uses_seed() = {}", preset.uses_seed());
+    }
+    for (name, preset) in ShadingConfig::presets() {
+        let text = format!(
+            r#"Scene(name: "sh", {SMALL_GEOMETRY}
+                environment: SunSky(width: 32, height: 16, frames: 2, sun_path: [(90.0, 20.0), (200.0, 50.0)]),
+                schedule: (seed: 5, sampler: Importance(samples: 16), clusterer: PerFrame, shading: {}))"#,
+            to_ron(&preset)
+        );
+        let (mut world, mut res, mut schedule) = preprocess(&text, &dir);
+        schedule.run_frame(&mut world, &mut res, 0).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut frame = |seed: u64| {
+            preset.build(seed).run(&mut world, &mut res).unwrap_or_else(|e| panic!("{name}: {e}"));
+            format!("{:?}", res.framebuffer)
+        };
+        let (a, b) = (frame(5), frame(6));
+        assert_eq!(a, frame(5), "{name}: frames differ between runs");
+        assert_eq!(a != b, preset.uses_seed(), "shader {name}: uses_seed() = {}", preset.uses_seed());
+    }
+}
+
+/// The schedule combines its families' answers as `build_schedule` runs them: without
+/// geometry nothing is lit, so a `Tiles` schedule draws nothing and renders the same frames
+/// with any seed; with geometry its sampler makes it depend on the seed.
+#[test]
+fn a_schedule_uses_the_seed_as_its_scheduled_systems_do() {
+    let dir = temp_dir("contract-seed-schedule");
+    let text = |geometry: &str, seed: u64| {
+        format!(
+            r#"Scene(name: "g", camera: (eye: (0.0, 1.0, 5.0), target: (0.0, 0.5, 0.0), fov_y: 40.0, width: 8, height: 8),
+                geometry: [{geometry}], output: (formats: []),
+                environment: SunSky(width: 32, height: 16, frames: 2, sun_path: [(90.0, 20.0), (200.0, 50.0)]),
+                schedule: (seed: {seed}, sampler: Importance(samples: 16), clusterer: PerFrame))"#
+        )
+    };
+    let plane = "Plane(center: (0.0, 0.0, 0.0), normal: (0.0, 1.0, 0.0), size: 10.0, albedo: (0.5, 0.5, 0.5))";
+    for (geometry, uses) in [("", false), (plane, true)] {
+        let scene = scene_in(&text(geometry, 1), &dir);
+        assert_eq!(dibl_ecs::systems::uses_seed(&scene), uses, "geometry [{geometry}]");
+        let (a, b) = (play_frames(&text(geometry, 1), &dir).2, play_frames(&text(geometry, 2), &dir).2);
+        assert_eq!(a != b, uses, "geometry [{geometry}]: frames with seeds 1 and 2");
+    }
+}

@@ -354,6 +354,16 @@ pub struct ScheduleConfig {
     pub shading: ShadingConfig,
 }
 
+impl ScheduleConfig {
+    /// True when a run of this schedule depends on its `seed`, as its families say: the
+    /// shader's own random numbers, and, when the run draws its lights (`draws_lights`, see
+    /// [`crate::systems::draws_lights`]), the sampler's and the clusterer's. A schedule for
+    /// which this is false renders the same frames whatever the seed.
+    pub fn uses_seed(&self, draws_lights: bool) -> bool {
+        self.shading.uses_seed() || (draws_lights && (self.sampler.uses_seed() || self.clusterer.uses_seed()))
+    }
+}
+
 /// A named alternative schedule.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -83,6 +83,18 @@ impl ClustererConfig {
         }
     }
 
+    /// True when the lights depend on the schedule's seed, beyond the samples they are made
+    /// of (so another seed can give other lights from the same samples): `PerFrame` draws
+    /// nothing; `KMeans` draws its initial centres from the schedule's seed unless its own
+    /// `seed` is set; `FrameKMeans` draws each frame's centres from it.
+    pub fn uses_seed(&self) -> bool {
+        match self {
+            ClustererConfig::PerFrame => false,
+            ClustererConfig::KMeans(p) => p.seed.is_none(),
+            ClustererConfig::FrameKMeans(_) => true,
+        }
+    }
+
     /// How many lights the clusterer makes from `frames` frames of `samples_per_frame`
     /// samples of which the share `kept` were drawn (the rest fell on black texels).
     pub fn lights_made(&self, frames: u32, samples_per_frame: u32, kept: f64) -> f64 {

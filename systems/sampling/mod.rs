@@ -101,6 +101,16 @@ impl SamplerConfig {
         Ok(())
     }
 
+    /// True when the samples depend on the schedule's seed (so another seed draws other
+    /// samples). Every sampler draws its ξ from the seed: `Independent` and `Stratified`
+    /// points, and `Halton` through its random shift per frame; `same_every_frame` makes
+    /// the frames share one set, still drawn from the seed.
+    pub fn uses_seed(&self) -> bool {
+        match self {
+            SamplerConfig::Importance(_) | SamplerConfig::Uniform(_) => true,
+        }
+    }
+
     /// The probability of each texel (row-major, summing to 1) that a drawn sample's
     /// direction falls in it, for samplers with a closed-form density; `None` otherwise (and
     /// for a black map).

@@ -83,6 +83,17 @@ impl ShadingConfig {
         }
     }
 
+    /// True when the frames depend on the schedule's seed, beyond the lights they are lit
+    /// by: `Tiles` draws nothing (every active light, every pixel); `Reference` draws each
+    /// pixel's directions from the seed (with `same_every_frame` too: the frames then share
+    /// them).
+    pub fn uses_seed(&self) -> bool {
+        match self {
+            ShadingConfig::Tiles(_) => false,
+            ShadingConfig::Reference(_) => true,
+        }
+    }
+
     /// True when the shader traces shadow rays (and so needs the BVH's occlusion queries,
     /// and, with persistent lights, can reuse them).
     pub fn traces_shadows(&self) -> bool {
