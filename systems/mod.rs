@@ -51,9 +51,10 @@ pub fn draws_lights(scene: &Scene) -> bool {
 
 /// True when the scene's run depends on its schedule's seed, asked of the families through
 /// [`ScheduleConfig::uses_seed`](crate::scene::ScheduleConfig::uses_seed): `compare --seeds`
-/// runs the others once.
+/// runs the others once. Without geometry no shader draws (every pixel shows the
+/// environment, see [`ShadingConfig::uses_seed`](shading::ShadingConfig::uses_seed)).
 pub fn uses_seed(scene: &Scene) -> bool {
-    scene.schedule.uses_seed(draws_lights(scene))
+    !scene.geometry.is_empty() && scene.schedule.uses_seed(draws_lights(scene))
 }
 
 /// Build the schedule a scene needs, asking each family's config what it needs (never

@@ -416,24 +416,28 @@ fn every_family_says_truly_whether_it_uses_the_seed() {
 }
 
 /// The schedule combines its families' answers as `build_schedule` runs them: without
-/// geometry nothing is lit, so a `Tiles` schedule draws nothing and renders the same frames
-/// with any seed; with geometry its sampler makes it depend on the seed.
+/// geometry nothing is lit and every pixel shows the environment, so no schedule draws and
+/// every shader renders the same frames with any seed; with geometry each depends on the
+/// seed exactly as `systems::uses_seed` says.
 #[test]
 fn a_schedule_uses_the_seed_as_its_scheduled_systems_do() {
     let dir = temp_dir("contract-seed-schedule");
-    let text = |geometry: &str, seed: u64| {
+    let text = |geometry: &str, shading: &ShadingConfig, seed: u64| {
         format!(
             r#"Scene(name: "g", camera: (eye: (0.0, 1.0, 5.0), target: (0.0, 0.5, 0.0), fov_y: 40.0, width: 8, height: 8),
                 geometry: [{geometry}], output: (formats: []),
                 environment: SunSky(width: 32, height: 16, frames: 2, sun_path: [(90.0, 20.0), (200.0, 50.0)]),
-                schedule: (seed: {seed}, sampler: Importance(samples: 16), clusterer: PerFrame))"#
+                schedule: (seed: {seed}, sampler: Importance(samples: 16), clusterer: PerFrame, shading: {}))"#,
+            to_ron(shading)
         )
     };
     let plane = "Plane(center: (0.0, 0.0, 0.0), normal: (0.0, 1.0, 0.0), size: 10.0, albedo: (0.5, 0.5, 0.5))";
-    for (geometry, uses) in [("", false), (plane, true)] {
-        let scene = scene_in(&text(geometry, 1), &dir);
-        assert_eq!(dibl_ecs::systems::uses_seed(&scene), uses, "geometry [{geometry}]");
-        let (a, b) = (play_frames(&text(geometry, 1), &dir).2, play_frames(&text(geometry, 2), &dir).2);
-        assert_eq!(a != b, uses, "geometry [{geometry}]: frames with seeds 1 and 2");
+    for (name, shading) in ShadingConfig::presets() {
+        for geometry in ["", plane] {
+            let uses = dibl_ecs::systems::uses_seed(&scene_in(&text(geometry, &shading, 1), &dir));
+            assert_eq!(uses, !geometry.is_empty(), "{name}, geometry [{geometry}]: every preset with geometry draws from the seed");
+            let (a, b) = (play_frames(&text(geometry, &shading, 1), &dir).2, play_frames(&text(geometry, &shading, 2), &dir).2);
+            assert_eq!(a != b, uses, "{name}, geometry [{geometry}]: frames with seeds 1 and 2");
+        }
     }
 }

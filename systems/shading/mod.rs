@@ -85,8 +85,9 @@ impl ShadingConfig {
 
     /// True when the frames depend on the schedule's seed, beyond the lights they are lit
     /// by: `Tiles` draws nothing (every active light, every pixel); `Reference` draws each
-    /// pixel's directions from the seed (with `same_every_frame` too: the frames then share
-    /// them).
+    /// surface pixel's directions from the seed (with `same_every_frame` too: the frames
+    /// then share them). No shader draws for a pixel that sees no geometry: it shows the
+    /// environment.
     pub fn uses_seed(&self) -> bool {
         match self {
             ShadingConfig::Tiles(_) => false,
