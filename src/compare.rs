@@ -12,9 +12,18 @@
 //! serialised camera, geometry, environment and reference parameters and of the bytes of
 //! every file they name, so repeated comparisons do not recompute them.
 //!
+//! With [`CompareOptions::reference_frames`] the ground truth is instead read from EXR
+//! frames another renderer made (`#` pattern, numbered by frame); its own noise is then
+//! unknown.
+//!
 //! **Methods** are played with [`app::play`] into `<out>/<variant>/` (`run.json`; frame files
 //! only with [`CompareOptions::write_frames`]), and the metrics family's `measure` scores
-//! each frame in memory as it is rendered. Variants named `group@budget` (e.g. `is@64`,
+//! each frame in memory as it is rendered. With [`CompareOptions::seeds`] = N, a variant
+//! whose run depends on its seed ([`crate::systems::uses_seed`], asked of the families) is
+//! played N times, run k with the seed [`run_seed`]`(seed, k)` (run 0 with the schedule's
+//! own seed) into `<out>/<variant>/seed-k/` (run 0 in `<out>/<variant>/`); every metric is
+//! then the mean over the runs with a 95% Student-t interval ([`Interval`]). Other variants
+//! run once. Variants named `group@budget` (e.g. `is@64`,
 //! `is@128`) form one curve per group in `error_vs_time`; any other name is a point of its
 //! own.
 //!
@@ -25,8 +34,9 @@
 //!
 //! **Outputs** in `<out>/`: `report.md`, `report.csv` (one row per variant),
 //! `report-frames.csv` (one row per variant and frame), `report.json` (both),
-//! `error_vs_time.png`/`.svg`, `inconsistency.png`/`.svg`, `preview_NNNN.png` (reference |
-//! each variant, for a few frames). Metrics are those of [`crate::systems::metrics`].
+//! `error_vs_time.png`/`.svg`, `inconsistency.png`/`.svg` (both with the intervals as error
+//! bars and bands), `preview_NNNN.png` (reference | each variant's run 0, for a few frames).
+//! Metrics are those of [`crate::systems::metrics`].
 
 mod plot;
 mod reference;
@@ -40,6 +50,7 @@ use crate::io::create_dir;
 use crate::resources::GroundTruth;
 use crate::scene::{Format, Scene, Scoring};
 use crate::schedule::Role;
+pub use crate::stats::Interval;
 use crate::systems::shading::ReferenceParams;
 use crate::{Error, Result};
 use glam::Vec3;
@@ -65,11 +76,38 @@ pub struct CompareOptions {
     pub previews: usize,
     /// Progress bars and one line per step on stderr.
     pub progress: bool,
+    /// Runs of each variant whose run depends on its seed (`--seeds N`, at least 1): run k
+    /// uses the seed [`run_seed`]`(seed, k)`. 1 runs every variant once with its own seed.
+    pub seeds: u32,
+    /// Score against EXR frames made elsewhere instead of rendering the reference
+    /// (`--reference-frames`): a path with a run of `#` replaced by the zero-padded frame
+    /// number (`ref/####.exr`: frame 0 is `ref/0000.exr`), linear RGB of the camera's size.
+    pub reference_frames: Option<String>,
 }
 
 impl Default for CompareOptions {
     fn default() -> Self {
-        CompareOptions { out: None, cache: None, no_cache: false, variants: None, previews: 3, progress: false, write_frames: false }
+        CompareOptions {
+            out: None,
+            cache: None,
+            no_cache: false,
+            variants: None,
+            previews: 3,
+            progress: false,
+            write_frames: false,
+            seeds: 1,
+            reference_frames: None,
+        }
+    }
+}
+
+/// The seed of run `k` of a schedule whose seed is `seed`: `seed` itself for run 0 (so one
+/// run reproduces `play`), otherwise a hash of both (unrelated streams for every run).
+pub fn run_seed(seed: u64, k: u32) -> u64 {
+    if k == 0 {
+        seed
+    } else {
+        crate::rng::hash_key([0x5eed_5eed, seed, k as u64, 0])
     }
 }
 
@@ -94,6 +132,8 @@ pub struct CompareReport {
     pub tone_map: ToneMap,
     /// Pixels that see geometry (the brightness ratio's pixel set).
     pub surface_pixels: usize,
+    /// Runs asked for of each variant that depends on its seed (`--seeds`).
+    pub seeds: u32,
     /// The metric definitions, in words.
     pub definitions: Vec<String>,
     /// Ground truth and its own noise.
@@ -107,26 +147,65 @@ pub struct CompareReport {
 /// The reference: how it was made, what it cost, how noisy it is.
 #[derive(Clone, Debug, Serialize)]
 pub struct ReferenceSummary {
-    /// Estimator parameters.
-    pub params: ReferenceParams,
-    /// Pixel filter of reference and methods.
-    pub pixel_filter: String,
-    /// Cache folder of these frames.
-    pub cache_dir: PathBuf,
-    /// Frames rendered in this run (the others came from the cache).
-    pub frames_rendered: u32,
-    /// Seconds of rendering, as recorded when each frame was rendered.
+    /// Where its frames come from (serialised as `"source": "rendered" | "external"` with
+    /// that source's fields beside it).
+    #[serde(flatten)]
+    pub source: ReferenceSource,
+    /// Seconds of rendering, as recorded when each frame was rendered (NaN, `null` in JSON,
+    /// for an external reference).
     pub seconds: f64,
-    /// Shadow rays over all frames.
+    /// Shadow rays over all frames (0 for an external reference).
     pub shadow_rays: u64,
     /// Estimated RMSE of the reference itself (RMS of the half-sample difference), mean
-    /// over frames: linear, display.
+    /// over frames: linear, display (NaN, unknown, for an external reference).
     pub noise_rmse: [f64; 2],
     /// Estimated floor of E(t) set by the reference's own noise, mean over frame pairs:
-    /// linear, display.
+    /// linear, display (NaN, unknown, for an external reference).
     pub noise_e: [f64; 2],
-    /// Per frame.
+    /// Per frame (empty for an external reference).
     pub per_frame: Vec<ReferenceFrame>,
+}
+
+/// Where the reference's frames come from.
+#[derive(Clone, Debug, Serialize)]
+#[serde(tag = "source", rename_all = "snake_case")]
+pub enum ReferenceSource {
+    /// Rendered by the scene's reference schedule (or read from its cache).
+    Rendered {
+        /// Estimator parameters.
+        params: ReferenceParams,
+        /// Pixel filter of reference and methods.
+        pixel_filter: String,
+        /// Cache folder of these frames.
+        cache_dir: PathBuf,
+        /// Frames rendered in this run (the others came from the cache).
+        frames_rendered: u32,
+    },
+    /// Read from EXR frames another renderer made (`--reference-frames`); own noise unknown.
+    External {
+        /// The `#` pattern as given.
+        pattern: String,
+        /// The file of every frame, in frame order.
+        files: Vec<PathBuf>,
+    },
+}
+
+impl ReferenceSummary {
+    /// The estimator's parameters of a rendered reference (`None` for an external one).
+    pub fn params(&self) -> Option<&ReferenceParams> {
+        match &self.source {
+            ReferenceSource::Rendered { params, .. } => Some(params),
+            ReferenceSource::External { .. } => None,
+        }
+    }
+
+    /// Frames rendered in this run (0 for an external reference).
+    pub fn frames_rendered(&self) -> u32 {
+        match &self.source {
+            ReferenceSource::Rendered { frames_rendered, .. } => *frames_rendered,
+            ReferenceSource::External { .. } => 0,
+        }
+    }
 }
 
 /// One reference frame.
@@ -146,23 +225,87 @@ pub struct ReferenceFrame {
     pub noise_e: Option<[f64; 2]>,
 }
 
-/// One method's cost and scores.
+/// One method's cost and scores: each value the mean over its runs (one per seed) with its
+/// 95% interval ([`Interval`]; none with one run), and every run's own values in `runs`.
 #[derive(Clone, Debug, Serialize)]
 pub struct VariantSummary {
     /// Variant name (`default` for the file's schedule).
     pub name: String,
     /// Curve it belongs to in `error_vs_time` (the name before `@`).
     pub group: String,
-    /// The schedule as configured.
+    /// The schedule as configured (the seed of run 0).
     pub schedule: crate::scene::ScheduleConfig,
+    /// Whether its run depends on the schedule's seed (asked of its families); a variant
+    /// that does not ran once whatever `--seeds`.
+    pub uses_seed: bool,
+    /// Folder of run 0's `run.json` (and frames); run k's is `<dir>/seed-k/`.
+    pub dir: PathBuf,
+    /// Mean number of lights alive per frame (`None` for per-pixel shading).
+    pub lights_alive: Option<Interval>,
+    /// Seconds of the method's preprocess (sampling, clustering).
+    pub preprocess_seconds: Interval,
+    /// Seconds of the shared setup: the systems whose role is `Setup` (environment,
+    /// geometry, BVH, primary rays, loading a light file; not writing `lights.ron`).
+    pub setup_seconds: Interval,
+    /// Mean seconds per frame (activation and shading).
+    pub per_frame_seconds: Interval,
+    /// `preprocess + Σ per frame`, seconds.
+    pub total_seconds: Interval,
+    /// Shadow rays over all frames.
+    pub shadow_rays: Interval,
+    /// Mean RMSE over frames: linear, display.
+    pub rmse: [Interval; 2],
+    /// Mean relMSE over frames: linear, display.
+    pub rel_mse: [Interval; 2],
+    /// Mean E(t) over frame pairs: linear, display.
+    pub e: [Interval; 2],
+    /// Mean E(t) (display) over the baseline's (`default`, else the first variant): the
+    /// geometric mean of the ratios of runs with the same seed index, with the exponentiated
+    /// t-interval of their logs ([`Interval::ratio`]).
+    pub e_disp_ratio: Interval,
+    /// Brightness ratio: mean, min, max over frames.
+    pub brightness: [Interval; 3],
+    /// Per frame, over the runs.
+    pub per_frame: Vec<FrameSummary>,
+    /// Every run, in seed order.
+    pub runs: Vec<VariantRun>,
+}
+
+/// One frame of one method, over its runs.
+#[derive(Clone, Debug, Serialize)]
+pub struct FrameSummary {
+    /// Frame.
+    pub frame: u32,
+    /// Lights alive.
+    pub lights_alive: Option<Interval>,
+    /// Shadow rays.
+    pub shadow_rays: Option<Interval>,
+    /// Seconds of activation and shading.
+    pub seconds: Interval,
+    /// RMSE: linear, display.
+    pub rmse: [Interval; 2],
+    /// relMSE: linear, display.
+    pub rel_mse: [Interval; 2],
+    /// E(t) of the pair (t, t+1): linear, display; `None` for the last frame.
+    pub e: Option<[Interval; 2]>,
+    /// Brightness ratio.
+    pub brightness: Interval,
+}
+
+/// One run of one method (one seed).
+#[derive(Clone, Debug, Serialize)]
+pub struct VariantRun {
+    /// Run index k (0 = the schedule's own seed).
+    pub index: u32,
+    /// The seed it ran with: [`run_seed`]`(schedule seed, k)`.
+    pub seed: u64,
     /// Folder of its frames and `run.json`.
     pub dir: PathBuf,
     /// Mean number of lights alive per frame (`None` for per-pixel shading).
     pub lights_alive: Option<f64>,
     /// Seconds of the method's preprocess (sampling, clustering).
     pub preprocess_seconds: f64,
-    /// Seconds of the shared setup: the systems whose role is `Setup` (environment,
-    /// geometry, BVH, primary rays, loading a light file; not writing `lights.ron`).
+    /// Seconds of the shared setup.
     pub setup_seconds: f64,
     /// Mean seconds per frame (activation and shading).
     pub per_frame_seconds: f64,
@@ -184,7 +327,7 @@ pub struct VariantSummary {
     pub per_frame: Vec<VariantFrame>,
 }
 
-/// One frame of one method.
+/// One frame of one run of one method.
 #[derive(Clone, Debug, Serialize)]
 pub struct VariantFrame {
     /// Frame.
@@ -213,9 +356,13 @@ fn fail(message: impl Into<String>) -> Error {
     Error::System { system: "compare", message: message.into() }
 }
 
-/// Run every method of `scene` and the reference, score them and write the report files.
-/// The scene's overrides (`--reference-spp`) are already resolved into it.
+/// Run every method of `scene` (each `opts.seeds` times if it depends on its seed) and the
+/// reference (once, or read from `opts.reference_frames`), score them and write the report
+/// files. The scene's overrides (`--reference-spp`) are already resolved into it.
 pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
+    if opts.seeds == 0 {
+        return Err(Error::value(&scene.path, "--seeds", "must be at least 1"));
+    }
     let out_dir = opts.out.clone().unwrap_or_else(|| app::default_out_dir(scene));
     let methods = method_names(scene, opts)?;
     // Every run of the comparison is checked before any is started or any file written.
@@ -224,20 +371,53 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
             crate::budget::check(&s, &estimate)?;
         }
     }
-    create_dir(&out_dir)?;
     let frames = scene.frame_count;
     let shown = preview_frames(frames, opts.previews);
-    let cache_root = opts.cache.clone().unwrap_or_else(|| out_dir.parent().unwrap_or(std::path::Path::new(".")).join(".reference-cache"));
-    let (truth, reference) = reference::reference_run(scene, &out_dir, &cache_root, opts, &shown)?;
+    // External frames are all read and checked before any output is written.
+    let external = match &opts.reference_frames {
+        Some(pattern) => Some(reference::external_reference(scene, pattern, &shown)?),
+        None => None,
+    };
+    create_dir(&out_dir)?;
+    let (truth, reference) = match external {
+        Some(r) => r,
+        None => {
+            let cache_root =
+                opts.cache.clone().unwrap_or_else(|| out_dir.parent().unwrap_or(std::path::Path::new(".")).join(".reference-cache"));
+            reference::reference_run(scene, &out_dir, &cache_root, opts, &shown)?
+        }
+    };
     let mut variants = Vec::new();
     let mut previews: Vec<(String, Vec<Vec<Vec3>>)> = vec![("reference".into(), truth.previews.iter().map(|p| p.1.clone()).collect())];
     for (k, name) in methods.iter().enumerate() {
-        if opts.progress {
-            eprintln!("compare: variant `{name}` ({}/{})", k + 1, methods.len());
+        let s = scene.clone().with_variant(name)?;
+        let uses_seed = crate::systems::uses_seed(&s);
+        let n = if uses_seed { opts.seeds } else { 1 };
+        let dir = out_dir.join(dir_name(name));
+        let mut runs = Vec::new();
+        for i in 0..n {
+            if opts.progress {
+                let seeds = match (uses_seed, opts.seeds) {
+                    (_, 1) => String::new(),
+                    (false, _) => ", one run: it does not depend on its seed".into(),
+                    (true, _) => format!(", seed {} of {n} (seed {})", i + 1, run_seed(s.schedule.seed, i)),
+                };
+                eprintln!("compare: variant `{name}` ({}/{}){seeds}", k + 1, methods.len());
+            }
+            let run_dir = if i == 0 { dir.clone() } else { dir.join(format!("seed-{i}")) };
+            let (run, shots) = run_method(&s, i, run_dir, &truth, opts, &shown)?;
+            if i == 0 {
+                previews.push((name.clone(), shots));
+            }
+            runs.push(run);
         }
-        let (summary, shots) = run_method(scene, name, &out_dir, &truth, opts, &shown)?;
-        previews.push((name.clone(), shots));
-        variants.push(summary);
+        variants.push(summarize(name, s.schedule, uses_seed, dir, runs));
+    }
+    // E over the baseline's, paired by run index.
+    let base_e: Option<Vec<f64>> = report::baseline(&variants).map(|b| b.runs.iter().map(|r| r.e[1]).collect());
+    for v in &mut variants {
+        let e: Vec<f64> = v.runs.iter().map(|r| r.e[1]).collect();
+        v.e_disp_ratio = base_e.as_ref().map_or(Interval::of(&[]), |b| Interval::ratio(&e, b));
     }
     let mut report = CompareReport {
         scene: scene.path.display().to_string(),
@@ -249,7 +429,8 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
         exposure: scene.output.exposure,
         tone_map: scene.output.tone_map,
         surface_pixels: truth.mask.iter().filter(|&&m| m).count(),
-        definitions: report::definitions(),
+        seeds: opts.seeds,
+        definitions: report::definitions(opts.seeds),
         reference,
         variants,
         files: Vec::new(),
@@ -258,9 +439,12 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
     Ok(report)
 }
 
-/// Each run the comparison makes (the reference, then the methods) with its memory estimate.
+/// Each run the comparison makes (the reference unless it is read from files, then the
+/// methods) with its memory estimate. (A method's runs with other seeds are the same size.)
 pub fn run_estimates(scene: &Scene, opts: &CompareOptions) -> Result<Vec<(Scene, crate::budget::Estimate)>> {
-    std::iter::once("reference".to_string())
+    let reference = opts.reference_frames.is_none().then(|| "reference".to_string());
+    reference
+        .into_iter()
         .chain(method_names(scene, opts)?)
         .map(|name| {
             let mut s = scene.clone().with_variant(&name)?;
@@ -313,17 +497,67 @@ fn dir_name(name: &str) -> String {
     name.chars().map(|c| if c.is_ascii_alphanumeric() || "._@-".contains(c) { c } else { '_' }).collect()
 }
 
-/// Play one method with every frame scored in memory against the reference.
+/// The runs of one variant summarised: each value's mean and interval over the runs.
+fn summarize(name: &str, schedule: crate::scene::ScheduleConfig, uses_seed: bool, dir: PathBuf, runs: Vec<VariantRun>) -> VariantSummary {
+    let over = |g: &dyn Fn(&VariantRun) -> f64| Interval::of(&runs.iter().map(g).collect::<Vec<_>>());
+    let frames = runs.first().map_or(0, |r| r.per_frame.len());
+    let per_frame = (0..frames)
+        .map(|j| {
+            let at: Vec<&VariantFrame> = runs.iter().filter_map(|r| r.per_frame.get(j)).collect();
+            let over = |g: &dyn Fn(&VariantFrame) -> f64| Interval::of(&at.iter().map(|f| g(f)).collect::<Vec<_>>());
+            let some = |g: &dyn Fn(&VariantFrame) -> Option<f64>| {
+                let v: Option<Vec<f64>> = at.iter().map(|f| g(f)).collect();
+                v.map(|v| Interval::of(&v))
+            };
+            FrameSummary {
+                frame: at[0].frame,
+                lights_alive: some(&|f| f.lights_alive.map(|l| l as f64)),
+                shadow_rays: some(&|f| f.shadow_rays.map(|l| l as f64)),
+                seconds: over(&|f| f.seconds),
+                rmse: [0, 1].map(|k| over(&|f| f.rmse[k])),
+                rel_mse: [0, 1].map(|k| over(&|f| f.rel_mse[k])),
+                e: at.iter().all(|f| f.e.is_some()).then(|| [0, 1].map(|k| over(&|f| f.e.map_or(f64::NAN, |e| e[k])))),
+                brightness: over(&|f| f.brightness),
+            }
+        })
+        .collect();
+    let lights: Option<Vec<f64>> = runs.iter().map(|r| r.lights_alive).collect();
+    VariantSummary {
+        name: name.to_string(),
+        group: name.split('@').next().unwrap_or(name).to_string(),
+        schedule,
+        uses_seed,
+        dir,
+        lights_alive: lights.map(|l| Interval::of(&l)),
+        preprocess_seconds: over(&|r| r.preprocess_seconds),
+        setup_seconds: over(&|r| r.setup_seconds),
+        per_frame_seconds: over(&|r| r.per_frame_seconds),
+        total_seconds: over(&|r| r.total_seconds),
+        shadow_rays: over(&|r| r.shadow_rays as f64),
+        rmse: [0, 1].map(|k| over(&|r| r.rmse[k])),
+        rel_mse: [0, 1].map(|k| over(&|r| r.rel_mse[k])),
+        e: [0, 1].map(|k| over(&|r| r.e[k])),
+        e_disp_ratio: Interval::of(&[]),
+        brightness: [0, 1, 2].map(|k| over(&|r| r.brightness[k])),
+        per_frame,
+        runs,
+    }
+}
+
+/// Play run `index` of one method (`s`, its variant selected) into `dir`, with every frame
+/// scored in memory against the reference.
 fn run_method(
-    scene: &Scene,
-    name: &str,
-    out_dir: &std::path::Path,
+    s: &Scene,
+    index: u32,
+    dir: PathBuf,
     truth: &Arc<GroundTruth>,
     opts: &CompareOptions,
     shown: &[u32],
-) -> Result<(VariantSummary, Vec<Vec<Vec3>>)> {
-    let mut s = scene.clone().with_variant(name)?;
-    s.run.frames = 0..scene.frame_count;
+) -> Result<(VariantRun, Vec<Vec<Vec3>>)> {
+    let name = s.variant.clone();
+    let mut s = s.clone();
+    s.schedule.seed = run_seed(s.schedule.seed, index);
+    s.run.frames = 0..s.frame_count;
     s.run.scoring = Scoring::Measure { previews: shown.to_vec() };
     if !opts.write_frames {
         s.output.formats.clear();
@@ -331,7 +565,6 @@ fn run_method(
         s.output.formats.push(Format::Exr);
     }
     let schedule = s.schedule.clone();
-    let dir = out_dir.join(dir_name(name));
     let played =
         app::play(s, &PlayOptions { out: Some(dir.clone()), progress: opts.progress, truth: Some(truth.clone()), reference_cache: None })?;
     let r = played.resources;
@@ -368,10 +601,9 @@ fn run_method(
     let mean = |g: &dyn Fn(&VariantFrame) -> f64| per_frame.iter().map(g).sum::<f64>() / f;
     let pairs: Vec<[f64; 2]> = per_frame.iter().filter_map(|r| r.e).collect();
     let bright: Vec<f64> = per_frame.iter().map(|r| r.brightness).filter(|b| b.is_finite()).collect();
-    let summary = VariantSummary {
-        name: name.to_string(),
-        group: name.split('@').next().unwrap_or(name).to_string(),
-        schedule,
+    let run = VariantRun {
+        index,
+        seed: schedule.seed,
         dir,
         lights_alive: (!lights.is_empty()).then(|| lights.iter().map(|&l| l as f64).sum::<f64>() / lights.len() as f64),
         preprocess_seconds,
@@ -394,5 +626,5 @@ fn run_method(
         reports,
         per_frame,
     };
-    Ok((summary, shots))
+    Ok((run, shots))
 }

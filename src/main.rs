@@ -65,6 +65,16 @@ enum Command {
         /// Also write each method's frames into <out>/<variant>/frames/.
         #[arg(long)]
         write_frames: bool,
+        /// Run each variant whose output depends on its seed N times, with N seeds (the first
+        /// is the schedule's own): every value is reported as the mean with a 95% Student-t
+        /// interval. Variants that draw no random numbers run once. The reference is rendered once.
+        #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+        seeds: u32,
+        /// Score against EXR frames made by another renderer instead of rendering the
+        /// reference: `#`s are replaced by the zero-padded frame number (e.g. `ref/####.exr`,
+        /// frame 0 = `ref/0000.exr`); linear RGB, the camera's size. Its own noise is unknown.
+        #[arg(long, value_name = "PATTERN", conflicts_with_all = ["reference_spp", "no_cache", "cache"])]
+        reference_frames: Option<String>,
         /// Run even when the memory estimate exceeds `input.max_memory`.
         #[arg(long)]
         force: bool,
@@ -134,9 +144,31 @@ fn run(cli: Cli) -> Result<()> {
             println!("frames: {}", played.out_dir.join("frames").display());
         }
         Command::Plan { scene, run } => print!("{}", app::plan_with_rays(&load(scene.as_deref(), &run.overrides())?)),
-        Command::Compare { scene, out, cache, no_cache, reference_spp, variants, previews, write_frames, force } => {
+        Command::Compare {
+            scene,
+            out,
+            cache,
+            no_cache,
+            reference_spp,
+            variants,
+            previews,
+            write_frames,
+            seeds,
+            reference_frames,
+            force,
+        } => {
             let s = load(scene.as_deref(), &Overrides { reference_spp, force, ..Default::default() })?;
-            let opts = dibl_ecs::compare::CompareOptions { out, cache, no_cache, variants, previews, progress: true, write_frames };
+            let opts = dibl_ecs::compare::CompareOptions {
+                out,
+                cache,
+                no_cache,
+                variants,
+                previews,
+                progress: true,
+                write_frames,
+                seeds,
+                reference_frames,
+            };
             // The largest of the comparison's runs (each is checked against the limit).
             let runs = dibl_ecs::compare::run_estimates(&s, &opts)?;
             if let Some((_, largest)) = runs.iter().max_by_key(|(_, e)| e.total()) {

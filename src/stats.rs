@@ -48,15 +48,25 @@ impl Interval {
     /// The ratio `a / b` of two quantities measured in paired runs (`a[k]` and `b[k]` share
     /// run `k`): the geometric mean of the per-run ratios, with the interval
     /// `exp(mean ± t · s / √n)` of their logs. A side with one value (a run that did not
-    /// depend on the seed) is paired with every value of the other. Pairs whose ratio is not
-    /// finite and positive are left out. One pair: its ratio exactly, no interval.
+    /// depend on the seed) is paired with every value of the other. One pair: its ratio
+    /// exactly (0 included), no interval. With several, pairs whose ratio is not finite and
+    /// positive (no logarithm) are left out.
     pub fn ratio(a: &[f64], b: &[f64]) -> Interval {
-        let n = if a.len() == 1 || b.len() == 1 { a.len().max(b.len()) } else { a.len().min(b.len()) };
+        let n = if a.is_empty() || b.is_empty() {
+            0
+        } else if a.len() == 1 || b.len() == 1 {
+            a.len().max(b.len())
+        } else {
+            a.len().min(b.len())
+        };
         let pick = |v: &[f64], k: usize| if v.len() == 1 { v[0] } else { v[k] };
+        if n == 1 {
+            return Interval::single(a[0] / b[0]);
+        }
         let ratios: Vec<f64> = (0..n).map(|k| pick(a, k) / pick(b, k)).filter(|r| r.is_finite() && *r > 0.0).collect();
         match ratios.len() {
             0 => Interval { mean: f64::NAN, lo: None, hi: None, n: 0 },
-            1 => Interval { mean: ratios[0], lo: None, hi: None, n: 1 },
+            1 => Interval::single(ratios[0]),
             m => {
                 let logs: Vec<f64> = ratios.iter().map(|r| r.ln()).collect();
                 let mean = logs.iter().sum::<f64>() / m as f64;
@@ -265,7 +275,18 @@ mod tests {
             let pdf = |t: f64| (ln_c - (nu + 1.0) / 2.0 * (1.0 + t * t / nu).ln()).exp();
             let m = 4000;
             let h = q / m as f64;
-            let simpson: f64 = (0..=m).map(|i| pdf(i as f64 * h) * if i == 0 || i == m { 1.0 } else if i % 2 == 1 { 4.0 } else { 2.0 }).sum();
+            let simpson: f64 = (0..=m)
+                .map(|i| {
+                    pdf(i as f64 * h)
+                        * if i == 0 || i == m {
+                            1.0
+                        } else if i % 2 == 1 {
+                            4.0
+                        } else {
+                            2.0
+                        }
+                })
+                .sum();
             let cdf = 0.5 + simpson * h / 3.0;
             let err = (cdf - 0.975).abs() / pdf(q);
             assert!(err < 1e-6, "df {df}: t = {q}, P(T ≤ t) = {cdf}, quantile off by ≈ {err}");
@@ -303,5 +324,7 @@ mod tests {
         // A single run on one side is paired with every run of the other.
         assert_eq!(Interval::ratio(&[2.0, 2.0, 2.0], &[4.0]).n, 3);
         assert_eq!(Interval::ratio(&[3.0], &[4.0]).mean, 0.75, "one pair: the plain ratio");
+        assert_eq!(Interval::ratio(&[0.0], &[4.0]).mean, 0.0, "one pair: the plain ratio, 0 too");
+        assert_eq!(Interval::ratio(&[], &[4.0]).n, 0);
     }
 }

@@ -1,10 +1,14 @@
 //! `compare` end to end on a tiny scene: every report file is written with finite numbers,
 //! a method identical to the reference scores exactly 0, and the second run takes the
-//! reference from the cache.
+//! reference from the cache; `--seeds N` repeats each variant that depends on its seed and
+//! reports intervals; `--reference-frames` scores against EXR frames made elsewhere.
 
 use crate::common::{scene_in, temp_dir};
-use dibl_ecs::compare::{compare, CompareOptions};
+use dibl_ecs::compare::{compare, CompareOptions, CompareReport, Interval, ReferenceSource, VariantRun, VariantSummary};
+use dibl_ecs::envmap::io::write_exr;
 use dibl_ecs::scene::{Assets, Overrides, Scene};
+use glam::Vec3;
+use std::process::Command;
 
 const TINY: &str = r#"Scene(
     name: "tiny-compare",
@@ -35,22 +39,30 @@ fn compare_writes_every_file_with_finite_numbers_and_caches_the_reference() {
     let report = compare(&scene, &opts).unwrap_or_else(|e| panic!("{e}"));
     let names: Vec<&str> = report.variants.iter().map(|v| v.name.as_str()).collect();
     assert_eq!(names, ["default", "is@16", "crn@8", "kmeans", "pixel@4", "copy"], "`reference` is ground truth, not a method");
-    assert_eq!(report.reference.params.config.spp, 64);
-    assert_eq!(report.reference.frames_rendered, 4);
+    assert_eq!(report.reference.params().map(|p| p.config.spp), Some(64));
+    assert_eq!(report.reference.frames_rendered(), 4);
     for v in &report.variants {
-        let nums = [v.rmse, v.rel_mse, v.e].concat();
-        assert!(nums.iter().chain(&v.brightness).all(|x| x.is_finite()), "{}: {nums:?} {:?}", v.name, v.brightness);
+        assert_eq!(v.runs.len(), 1, "{}: one seed, one run", v.name);
+        let run = &v.runs[0];
+        let nums = [run.rmse, run.rel_mse, run.e].concat();
+        assert!(nums.iter().chain(&run.brightness).all(|x| x.is_finite()), "{}: {nums:?} {:?}", v.name, run.brightness);
+        assert_eq!(run.per_frame.len(), 4);
+        assert_eq!(run.per_frame.iter().filter(|f| f.e.is_some()).count(), 3, "E(t) is defined for F − 1 pairs");
+        assert!(run.total_seconds > 0.0 && run.shadow_rays > 0);
+        // One run: each value is that run's, with no interval.
+        assert_eq!((v.rmse.map(|i| i.mean), v.e.map(|i| i.mean), v.total_seconds.mean), (run.rmse, run.e, run.total_seconds));
+        assert!(v.rmse.iter().chain(&v.e).chain(&v.brightness).all(|i| i.n == 1 && i.lo.is_none() && i.hi.is_none()));
         assert_eq!(v.per_frame.len(), 4);
-        assert_eq!(v.per_frame.iter().filter(|f| f.e.is_some()).count(), 3, "E(t) is defined for F − 1 pairs");
-        assert!(v.total_seconds > 0.0 && v.shadow_rays > 0);
     }
     assert!(report.reference.noise_rmse.iter().chain(&report.reference.noise_e).all(|x| x.is_finite() && *x > 0.0));
     // The same estimator with the same seed reproduces the reference bit for bit.
-    let copy = &report.variants[5];
+    let copy = &report.variants[5].runs[0];
     assert_eq!((copy.rmse, copy.e, copy.brightness[0]), ([0.0; 2], [0.0; 2], 1.0));
-    let default = &report.variants[0];
+    let default = &report.variants[0].runs[0];
     assert!(default.rmse[1] > 0.0 && default.e[1] > 0.0 && default.lights_alive == Some(8.0));
-    assert_eq!(report.variants[4].lights_alive, None, "per-pixel shading has no lights");
+    assert_eq!(report.variants[4].runs[0].lights_alive, None, "per-pixel shading has no lights");
+    assert_eq!(report.variants[0].e_disp_ratio.mean, 1.0, "the baseline over itself");
+    assert_eq!(report.variants[1].e_disp_ratio.mean, report.variants[1].runs[0].e[1] / default.e[1]);
     let out = dir.join("out");
     for f in [
         "report.md",
@@ -72,6 +84,7 @@ fn compare_writes_every_file_with_finite_numbers_and_caches_the_reference() {
     assert_eq!(json["variants"].as_array().unwrap().len(), 6);
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("| kmeans |") && md.contains("reference's own noise") && md.contains("ε = 0.01"), "{md}");
+    assert!(md.contains("n = 1, no interval") && !md.contains(" ± "), "one seed: no interval is printed\n{md}");
     assert_eq!(std::fs::read_to_string(out.join("report-frames.csv")).unwrap().lines().count(), 1 + 6 * 4 + 4);
     let strip = image::open(out.join("preview_0003.png")).unwrap();
     assert_eq!((strip.width(), strip.height()), (4 * 24 + 3 * 4, 2 * (16 + 22) + 4), "7 tiles, four per row");
@@ -81,15 +94,18 @@ fn compare_writes_every_file_with_finite_numbers_and_caches_the_reference() {
     assert!(out.join("default").join("run.json").exists());
     // Again: the reference comes from the cache, and every score is the same.
     let again = compare(&scene, &CompareOptions { variants: Some(vec!["default".into(), "pixel@4".into()]), ..opts.clone() }).unwrap();
-    assert_eq!(again.reference.frames_rendered, 0);
+    assert_eq!(again.reference.frames_rendered(), 0);
     assert_eq!(again.reference.noise_e, report.reference.noise_e);
     assert_eq!(again.variants.len(), 2);
-    assert_eq!((again.variants[0].rmse, again.variants[0].e), (default.rmse, default.e));
-    assert_eq!(again.variants[1].e, report.variants[4].e);
+    assert_eq!((again.variants[0].runs[0].rmse, again.variants[0].runs[0].e), (default.rmse, default.e));
+    assert_eq!(again.variants[1].runs[0].e, report.variants[4].runs[0].e);
     // Asked for, the frames are written, and the scores do not change.
     let written = compare(&scene, &CompareOptions { variants: Some(vec!["kmeans".into()]), write_frames: true, ..opts.clone() }).unwrap();
     assert!(out.join("kmeans").join("frames").join("0003.exr").exists());
-    assert_eq!((written.variants[0].rmse, written.variants[0].e), (report.variants[3].rmse, report.variants[3].e));
+    assert_eq!(
+        (written.variants[0].runs[0].rmse, written.variants[0].runs[0].e),
+        (report.variants[3].runs[0].rmse, report.variants[3].runs[0].e)
+    );
 }
 
 #[test]
@@ -102,6 +118,252 @@ fn a_reference_variant_must_use_reference_shading() {
     // Refused when the scene is parsed, before anything is rendered, naming the field.
     let err = Scene::parse(&bad, &dir.join("test.ron"), Assets::Dir(dir.clone())).expect_err("must not parse").to_string();
     assert!(err.contains("variants[5].schedule.shading") && err.contains("Reference"), "{err}");
+}
+
+/// A metric of a run and the same metric over the runs, for the seed tests.
+type Metric = (&'static str, fn(&VariantRun) -> f64, fn(&VariantSummary) -> Interval);
+
+const METRICS: [Metric; 5] = [
+    ("RMSE disp", |r| r.rmse[1], |v| v.rmse[1]),
+    ("RMSE lin", |r| r.rmse[0], |v| v.rmse[0]),
+    ("relMSE disp", |r| r.rel_mse[1], |v| v.rel_mse[1]),
+    ("E disp", |r| r.e[1], |v| v.e[1]),
+    ("brightness", |r| r.brightness[0], |v| v.brightness[0]),
+];
+
+/// Each run's scores, without its timings (which differ between any two runs).
+fn scores(r: &VariantRun) -> String {
+    format!("{} {:?} {:?} {:?} {:?} {} {:?}", r.seed, r.rmse, r.rel_mse, r.e, r.brightness, r.shadow_rays, r.lights_alive)
+}
+
+#[test]
+fn seeds_give_each_variant_differing_runs_and_intervals_around_their_mean() {
+    let dir = temp_dir("compare-seeds");
+    let scene = scene_in(TINY, &dir);
+    let base = CompareOptions {
+        out: Some(dir.join("one")),
+        cache: Some(dir.join("cache")),
+        previews: 1,
+        variants: Some(vec!["default".into(), "kmeans".into(), "pixel@4".into()]),
+        ..Default::default()
+    };
+    let one = compare(&scene, &base).unwrap_or_else(|e| panic!("{e}"));
+    let three =
+        compare(&scene, &CompareOptions { out: Some(dir.join("three")), seeds: 3, ..base.clone() }).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(three.reference.frames_rendered(), 0, "the reference is rendered once, then read from the cache");
+    let t = 4.302653; // t_(0.975, 2)
+    for (v1, v3) in one.variants.iter().zip(&three.variants) {
+        let name = &v3.name;
+        assert!(v3.uses_seed, "{name}");
+        assert_eq!(v3.runs.len(), 3, "{name}: three seeds, three runs");
+        let seeds: Vec<u64> = v3.runs.iter().map(|r| r.seed).collect();
+        assert_eq!(seeds[0], v3.schedule.seed, "{name}: run 0 uses the schedule's own seed");
+        assert!(seeds[0] != seeds[1] && seeds[1] != seeds[2] && seeds[0] != seeds[2], "{name}: seeds {seeds:?}");
+        // `--seeds 1` is run 0 of `--seeds 3`, number for number.
+        assert_eq!(v1.runs.len(), 1);
+        assert_eq!(scores(&v1.runs[0]), scores(&v3.runs[0]), "{name}: run 0 differs from the one-seed run");
+        for (label, of_run, of_variant) in METRICS {
+            let x: Vec<f64> = v3.runs.iter().map(of_run).collect();
+            assert!(x[0] != x[1] && x[1] != x[2] && x[0] != x[2], "{name}, {label}: the seeds gave {x:?}");
+            let i = of_variant(v3);
+            let mean = x.iter().sum::<f64>() / 3.0;
+            let sd = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 2.0).sqrt();
+            let half = t * sd / 3f64.sqrt();
+            let (lo, hi) = (i.lo.expect("an interval"), i.hi.expect("an interval"));
+            assert_eq!(i.n, 3, "{name}, {label}");
+            assert!((i.mean - mean).abs() <= 1e-12 * mean.abs(), "{name}, {label}: mean {} of {x:?}", i.mean);
+            assert!(lo < i.mean && i.mean < hi && i.width() > 0.0, "{name}, {label}: {lo} {} {hi}", i.mean);
+            assert!((lo - (mean - half)).abs() <= 1e-5 * half && (hi - (mean + half)).abs() <= 1e-5 * half, "{name}, {label}: t interval");
+            // One seed: that run's value, no interval.
+            let single = of_variant(v1);
+            assert_eq!((single.mean, single.n, single.lo, single.hi), (of_run(&v1.runs[0]), 1, None, None), "{name}, {label}");
+        }
+        assert!(v3.per_frame.iter().all(|f| f.rmse[1].n == 3 && f.rmse[1].width() > 0.0), "{name}: per-frame intervals");
+        assert!(v3.per_frame[..3].iter().all(|f| f.e.is_some_and(|e| e[1].n == 3)), "{name}: per-pair intervals");
+        for k in 1..3 {
+            assert!(v3.dir.join(format!("seed-{k}")).join("run.json").exists(), "{name}: run {k}'s run.json");
+        }
+    }
+    // A ratio: the geometric mean of the per-seed ratios, paired by seed index.
+    let (base_v, kmeans) = (&three.variants[0], &three.variants[1]);
+    let logs: Vec<f64> = (0..3).map(|k| (kmeans.runs[k].e[1] / base_v.runs[k].e[1]).ln()).collect();
+    let g = (logs.iter().sum::<f64>() / 3.0).exp();
+    let r = kmeans.e_disp_ratio;
+    assert!((r.mean - g).abs() <= 1e-12 * g && r.n == 3, "ratio {r:?}, geometric mean {g}");
+    assert!(r.lo.unwrap() < g && g < r.hi.unwrap(), "ratio {r:?}");
+    assert_eq!(one.variants[1].e_disp_ratio.mean, one.variants[1].runs[0].e[1] / one.variants[0].runs[0].e[1], "one seed: the plain ratio");
+    check_seed_files(&three);
+}
+
+/// What `--seeds 3` writes: per-seed values in report.json, intervals in the tables.
+fn check_seed_files(r: &CompareReport) {
+    let out = &r.out_dir;
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let v0 = &json["variants"][0];
+    assert_eq!(v0["runs"].as_array().map(Vec::len), Some(3), "per-seed runs in report.json");
+    assert_eq!(v0["runs"][2]["per_frame"].as_array().map(Vec::len), Some(4), "per-seed frames in report.json");
+    assert_eq!(v0["rmse"][1]["n"], 3);
+    assert!(v0["rmse"][1]["lo"].is_f64() && v0["rmse"][1]["hi"].is_f64() && v0["rmse"][1]["mean"].is_f64());
+    assert_eq!(json["seeds"], 3);
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("| variant | runs |") && md.contains("| kmeans | 3 |"), "{md}");
+    assert!(md.contains(" ± ") && md.contains("Student-t") && md.contains("geometric mean"), "{md}");
+    for file in ["report.csv", "report-frames.csv"] {
+        let csv = std::fs::read_to_string(out.join(file)).unwrap();
+        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        let col = header.iter().position(|c| *c == "rmse_disp_lo").unwrap_or_else(|| panic!("{file}: no rmse_disp_lo"));
+        for line in csv.lines().skip(1) {
+            let fields: Vec<&str> = line.split(',').collect();
+            assert_eq!(fields.len(), header.len(), "{file}: {line}");
+            if !line.starts_with("reference_noise") {
+                assert!(fields[col].parse::<f64>().is_ok(), "{file}: {line}");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_variant_that_does_not_depend_on_its_seed_runs_once() {
+    // Without geometry every pixel shows the environment: no schedule draws a random number.
+    let dir = temp_dir("compare-seeds-once");
+    let text = TINY.replace(
+        r#"geometry: [
+        Plane(center: (0.0, 0.0, 0.0), normal: (0.0, 1.0, 0.0), size: 20.0, albedo: (0.5, 0.5, 0.5)),
+        Box(min: (-1.0, 0.0, -1.0), max: (1.0, 1.5, 1.0), albedo: (0.7, 0.3, 0.2)),
+    ],"#,
+        "geometry: [],",
+    );
+    assert!(!text.contains("Plane"));
+    let scene = scene_in(&text, &dir);
+    let opts = CompareOptions {
+        out: Some(dir.join("out")),
+        cache: Some(dir.join("cache")),
+        previews: 0,
+        seeds: 3,
+        variants: Some(vec!["default".into(), "pixel@4".into()]),
+        ..Default::default()
+    };
+    let report = compare(&scene, &opts).unwrap_or_else(|e| panic!("{e}"));
+    for v in &report.variants {
+        assert!(!v.uses_seed, "{}", v.name);
+        assert_eq!(v.runs.len(), 1, "{}: runs once whatever --seeds", v.name);
+        assert!(v.rmse.iter().all(|i| i.n == 1 && !i.has_interval()), "{}: one run, no interval", v.name);
+        assert!(!v.dir.join("seed-1").exists());
+    }
+    let md = std::fs::read_to_string(report.out_dir.join("report.md")).unwrap();
+    assert!(md.contains("run once, as they do not: default, pixel@4") && md.contains("| default | 1 |"), "{md}");
+}
+
+/// The frames of `report`'s rendered reference (from its cache), copied to
+/// `dir/ref/frame_NNNN.exr` as another renderer's output would be; returns the pattern.
+fn external_copy(report: &CompareReport, dir: &std::path::Path) -> String {
+    let ReferenceSource::Rendered { cache_dir, .. } = &report.reference.source else { panic!("a rendered reference") };
+    std::fs::create_dir_all(dir.join("ref")).unwrap();
+    for t in 0..report.frames {
+        std::fs::copy(cache_dir.join(format!("{t:04}.exr")), dir.join("ref").join(format!("frame_{t:04}.exr"))).unwrap();
+    }
+    dir.join("ref").join("frame_####.exr").display().to_string()
+}
+
+#[test]
+fn external_reference_frames_score_as_the_rendered_reference() {
+    let dir = temp_dir("compare-external");
+    let scene = scene_in(TINY, &dir);
+    let opts = CompareOptions {
+        out: Some(dir.join("rendered")),
+        cache: Some(dir.join("cache")),
+        previews: 2,
+        variants: Some(vec!["default".into(), "kmeans".into(), "pixel@4".into()]),
+        ..Default::default()
+    };
+    let rendered = compare(&scene, &opts).unwrap_or_else(|e| panic!("{e}"));
+    let pattern = external_copy(&rendered, &dir);
+    let external = compare(
+        &scene,
+        &CompareOptions {
+            out: Some(dir.join("external")),
+            cache: Some(dir.join("unused-cache")),
+            reference_frames: Some(pattern.clone()),
+            ..opts
+        },
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert!(!dir.join("unused-cache").exists(), "an external reference renders and caches nothing");
+    assert_eq!(external.surface_pixels, rendered.surface_pixels);
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1e-30);
+    for (a, b) in external.variants.iter().zip(&rendered.variants) {
+        let (a, b) = (&a.runs[0], &b.runs[0]);
+        let (x, y) = ([a.rmse, a.rel_mse, a.e].concat(), [b.rmse, b.rel_mse, b.e].concat());
+        assert!(y.iter().all(|v| *v > 0.0), "{y:?}");
+        assert!(x.iter().zip(&y).all(|(p, q)| close(*p, *q)), "external {x:?}, rendered {y:?}");
+        assert!(a.brightness.iter().zip(&b.brightness).all(|(p, q)| close(*p, *q)));
+        assert!(a.per_frame.iter().zip(&b.per_frame).all(|(p, q)| close(p.rmse[1], q.rmse[1])));
+    }
+    assert!(external.reference.noise_rmse.iter().chain(&external.reference.noise_e).all(|x| x.is_nan()), "own noise unknown");
+    let md = std::fs::read_to_string(external.out_dir.join("report.md")).unwrap();
+    assert!(md.contains(&format!("external reference: `{pattern}`, own noise unknown")), "{md}");
+    assert!(!md.contains("*reference's own noise*"), "no noise row for an external reference\n{md}");
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(external.out_dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(json["reference"]["source"], "external");
+    assert!(json["reference"]["noise_e"][1].is_null());
+    assert_eq!(json["reference"]["files"].as_array().map(Vec::len), Some(4));
+    for f in ["error_vs_time.png", "inconsistency.png", "preview_0000.png", "preview_0003.png", "report.csv"] {
+        assert!(external.files.contains(&external.out_dir.join(f)), "{f}");
+    }
+}
+
+fn cli(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_dibl-ecs")).args(args).output().unwrap()
+}
+
+#[test]
+fn the_cli_takes_seeds_and_reference_frames_and_refuses_bad_frames_naming_the_file() {
+    let dir = temp_dir("compare-cli");
+    let scene = dir.join("tiny.ron");
+    std::fs::write(&scene, TINY).unwrap();
+    let (scene, out) = (scene.display().to_string(), dir.join("out").display().to_string());
+    let cache = dir.join("cache").display().to_string();
+    let run =
+        cli(&["compare", &scene, "--out", &out, "--cache", &cache, "--variants", "default,pixel@4", "--seeds", "2", "--previews", "0"]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(stdout.contains("| default | 2 |") && stdout.contains(" ± "), "{stdout}");
+    assert!(stderr.contains("seed 2 of 2"), "progress names the seed: {stderr}");
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("out").join("report.json")).unwrap()).unwrap();
+    assert_eq!(json["variants"][1]["runs"].as_array().map(Vec::len), Some(2));
+    assert_eq!(cli(&["compare", &scene, "--seeds", "0"]).status.code(), Some(2), "--seeds 0 is refused");
+    // Frames another renderer made: 4 frames of 24×16.
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    let pattern = frames.join("####.exr").display().to_string();
+    let grey = vec![Vec3::splat(0.25); 24 * 16];
+    for t in 0..4 {
+        write_exr(&frames.join(format!("{t:04}.exr")), 24, 16, &grey).unwrap();
+    }
+    let ok = cli(&["compare", &scene, "--out", &out, "--variants", "default", "--previews", "0", "--reference-frames", &pattern]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("own noise unknown"));
+    let refused = |what: &str, needles: &[&str]| {
+        let r = cli(&["compare", &scene, "--out", &out, "--variants", "default", "--reference-frames", &pattern]);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{what}: {err}");
+        for n in needles {
+            assert!(err.contains(n), "{what}: `{n}` not in {err}");
+        }
+    };
+    write_exr(&frames.join("0002.exr"), 12, 16, &grey[..12 * 16]).unwrap();
+    refused("a wrong-sized frame", &["0002.exr", "12×16", "24×16"]);
+    write_exr(&frames.join("0002.exr"), 24, 16, &grey).unwrap();
+    let mut bad = grey.clone();
+    bad[5 * 24 + 3] = Vec3::new(0.1, -1.0, 0.1);
+    write_exr(&frames.join("0001.exr"), 24, 16, &bad).unwrap();
+    refused("a negative pixel", &["0001.exr", "(3, 5)", "non-negative"]);
+    write_exr(&frames.join("0001.exr"), 24, 16, &grey).unwrap();
+    std::fs::remove_file(frames.join("0003.exr")).unwrap();
+    refused("a missing frame", &["0003.exr"]);
+    let conflicting = cli(&["compare", &scene, "--reference-frames", &pattern, "--reference-spp", "8"]);
+    assert_eq!(conflicting.status.code(), Some(2), "--reference-spp means nothing with --reference-frames");
 }
 
 /// The bundled quick comparison (about 2 minutes, so not run by default):
@@ -124,5 +386,5 @@ fn bundled_scene_compares() {
     let report = compare(&scene, &opts).unwrap_or_else(|e| panic!("{e}"));
     println!("{}", dibl_ecs::compare::summary(&report));
     println!("wall time {:.1} s", t0.elapsed().as_secs_f64());
-    assert!(report.variants.iter().all(|v| v.e.iter().all(|e| e.is_finite())));
+    assert!(report.variants.iter().all(|v| v.e.iter().all(|e| e.mean.is_finite())));
 }

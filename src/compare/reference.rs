@@ -1,14 +1,18 @@
-//! The reference run of `compare`: ground truth played through the schedule like any
+//! The reference of `compare`: ground truth played through the schedule like any
 //! shading, each frame rendered or read from the on-disk cache keyed by a hash of
-//! everything that changes its pixels, and kept in memory with its own noise.
+//! everything that changes its pixels, and kept in memory with its own noise; or frames
+//! another renderer made, read from EXR files, without a noise estimate.
 
 use super::*;
+use crate::envmap::io::decode_env;
 use crate::envmap::source::pattern_path;
 use crate::io::write_bytes_atomic;
-use crate::resources::ReferenceCache;
+use crate::resources::{PrimaryHit, ReferenceCache, Resources};
 use crate::scene::{EnvironmentConfig, GeometryConfig};
+use crate::schedule::System;
+use crate::systems::metrics::Look;
 use crate::systems::shading::PIXEL_FILTER;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Play the scene's reference schedule over every frame (frames from the cache where they
 /// are there) and return what `measure` scores against, with the report's summary of it.
@@ -61,10 +65,12 @@ pub(super) fn reference_run(
     let f = per_frame.len().max(1) as f64;
     let pairs: Vec<[f64; 2]> = per_frame.iter().filter_map(|r| r.noise_e).collect();
     let summary = ReferenceSummary {
-        params,
-        pixel_filter: PIXEL_FILTER.into(),
-        cache_dir: dir,
-        frames_rendered: log.iter().filter(|l| !l.cached).count() as u32,
+        source: ReferenceSource::Rendered {
+            params,
+            pixel_filter: PIXEL_FILTER.into(),
+            cache_dir: dir,
+            frames_rendered: log.iter().filter(|l| !l.cached).count() as u32,
+        },
         seconds: log.iter().map(|l| l.seconds).sum(),
         shadow_rays: log.iter().map(|l| l.shadow_rays).sum(),
         noise_rmse: [0, 1].map(|k| per_frame.iter().map(|r| r.noise_rmse[k]).sum::<f64>() / f),
@@ -72,6 +78,86 @@ pub(super) fn reference_run(
         per_frame,
     };
     Ok((truth, summary))
+}
+
+/// The reference read from EXR frames another renderer made: frame t is
+/// `pattern_path(pattern, t)` (relative to the working directory), linear RGB of the
+/// camera's size, every pixel finite and ≥ 0. Every frame is read and checked before
+/// anything is scored; a missing, unreadable, wrong-sized or invalid file is an error that
+/// names it. Its own noise is unknown (NaN).
+pub(super) fn external_reference(scene: &Scene, pattern: &str, shown: &[u32]) -> Result<(Arc<GroundTruth>, ReferenceSummary)> {
+    if !pattern.contains('#') && scene.frame_count > 1 {
+        return Err(Error::value(
+            &scene.path,
+            "--reference-frames",
+            format!("`{pattern}` has no `#` for the frame number, and the scene has {} frames", scene.frame_count),
+        ));
+    }
+    let (w, h) = (scene.camera.width as usize, scene.camera.height as usize);
+    let look = Look::of(scene);
+    let mut truth = GroundTruth { mask: surface_mask(scene)?, ..Default::default() };
+    let mut files = Vec::new();
+    for t in 0..scene.frame_count {
+        let path = PathBuf::from(pattern_path(pattern, t));
+        let is_exr = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+        if !is_exr {
+            return Err(Error::image(&path, "a reference frame must be an OpenEXR file (.exr)"));
+        }
+        let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+        let map = decode_env(&path, &bytes, scene.input.max_texels)?;
+        if (map.width, map.height) != (w, h) {
+            return Err(Error::image(
+                &path,
+                format!("reference frame {t} is {}×{} pixels; the camera's image is {w}×{h}", map.width, map.height),
+            ));
+        }
+        if let Some(k) = map.first_invalid() {
+            return Err(Error::image(
+                &path,
+                format!(
+                    "reference frame {t}: pixel ({}, {}) is {}; reference pixels must be finite and non-negative (linear RGB)",
+                    k % w,
+                    k / w,
+                    map.texels[k]
+                ),
+            ));
+        }
+        truth.intensities.push(look.both(&map.texels));
+        if shown.contains(&t) {
+            truth.previews.push((t, map.texels));
+        }
+        files.push(path);
+    }
+    let summary = ReferenceSummary {
+        source: ReferenceSource::External { pattern: pattern.to_string(), files },
+        seconds: f64::NAN,
+        shadow_rays: 0,
+        noise_rmse: [f64::NAN; 2],
+        noise_e: [f64::NAN; 2],
+        per_frame: Vec::new(),
+    };
+    Ok((Arc::new(truth), summary))
+}
+
+/// The pixels whose primary ray hits the scene's geometry (as a reference run records
+/// them): the setup systems that make the G-buffer, run on their own.
+fn surface_mask(scene: &Scene) -> Result<Vec<bool>> {
+    let n = scene.camera.width as usize * scene.camera.height as usize;
+    if scene.geometry.is_empty() {
+        return Ok(vec![false; n]);
+    }
+    let mut world = hecs::World::new();
+    let mut res = Resources::new(Arc::new(scene.clone()), std::env::temp_dir());
+    let mut systems: Vec<Box<dyn System>> = vec![
+        Box::new(crate::systems::geometry::LoadGeometry),
+        Box::new(crate::systems::shading::BuildBvh),
+        Box::new(crate::systems::shading::TracePrimary),
+    ];
+    for s in &mut systems {
+        s.run(&mut world, &mut res)?;
+    }
+    let g = res.gbuffer.as_ref().ok_or_else(|| fail("the primary rays made no G-buffer"))?;
+    Ok(g.pixels.iter().map(|h| matches!(h, PrimaryHit::Hit { .. })).collect())
 }
 
 /// The text whose hash names a reference: everything that changes its pixels.

@@ -1,7 +1,7 @@
 //! The files `compare` writes: `report.md`, `report.csv`, `report-frames.csv`,
 //! `report.json`, the plots and the preview strips.
 
-use super::{plot, CompareReport, VariantSummary};
+use super::{plot, CompareReport, Interval, ReferenceSource, VariantSummary};
 use crate::color::to_srgb8;
 use crate::io::{write_atomic, write_bytes_atomic};
 use crate::systems::metrics::REL_MSE_EPSILON;
@@ -10,9 +10,10 @@ use glam::Vec3;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The metric definitions, one sentence each (copied into `report.md` and `report.json`).
-pub fn definitions() -> Vec<String> {
-    vec![
+/// The metric definitions, one sentence each (copied into `report.md` and `report.json`),
+/// with how the values over `seeds` runs are summarised.
+pub fn definitions(seeds: u32) -> Vec<String> {
+    let mut d: Vec<String> = vec![
         "Intensity `lin` = 2^exposure · luminance(linear RGB); `disp` = luminance of the display-referred [0, 1] image after the scene's exposure and tone map (before sRGB encoding). Luminance is Rec. 709.".into(),
         "RMSE = √((1/N) Σ_i (X_i − X̂_i)²) over all N pixels, background included; mean over frames.".into(),
         format!("relMSE = (1/N) Σ_i (X_i − X̂_i)² / (X̂_i² + ε), ε = {REL_MSE_EPSILON}; mean over frames."),
@@ -20,7 +21,14 @@ pub fn definitions() -> Vec<String> {
         "Brightness = Σ lin / Σ lin of the reference over the pixels that see geometry: 1 means the frame carries the reference's total light.".into(),
         "Reference noise: A and B are the estimates from two halves of the reference's samples, D = (A − B)/2 per intensity; its RMSE ≈ RMS(D), and a perfect method would still score E ≈ (1/N) Σ (|D(t)| + 1)|D(t) − D(t+1)| (the E floor).".into(),
         "Cost: preprocess = the method's own preprocess systems (sampling, clustering), per frame = activation + shading, total = preprocess + Σ per frame; shared setup (environment, geometry, BVH, primary rays) and file writing are not counted.".into(),
-    ]
+    ];
+    if seeds > 1 {
+        d.push(format!("Seeds: a variant whose run depends on its seed ran n = {seeds} times, run k with seed hash(seed, k) (run 0 with the schedule's own seed); one that does not ran once (n = 1). Each value is the mean over the n runs ± the half-width of its 95% Student-t interval on the mean, t_(0.975, n−1) · s/√n (s the standard deviation over runs); n = 1: no interval."));
+        d.push("Ratios between variants (E disp ÷ baseline): runs paired by seed index (a variant run once is paired with every run of the other), reported as the geometric mean of the per-run ratios [95% interval], the interval exp(m ± t_(0.975, n−1) · s/√n) of their logs.".into());
+    } else {
+        d.push("Seeds: one run per variant (n = 1, no interval); `--seeds N` runs each variant that depends on its seed N times and gives every value a 95% Student-t interval.".into());
+    }
+    d
 }
 
 fn f(x: f64) -> String {
@@ -35,6 +43,27 @@ fn f(x: f64) -> String {
     }
 }
 
+/// `mean ± half-width` (the Student-t interval is symmetric), or the mean alone without an
+/// interval; values scaled by `k`, each formatted by `fmt`.
+fn pm_with(i: &Interval, k: f64, fmt: &dyn Fn(f64) -> String) -> String {
+    match (i.lo, i.hi) {
+        (Some(lo), Some(hi)) => format!("{} ± {}", fmt(k * i.mean), fmt(k * (hi - lo) / 2.0)),
+        _ => fmt(k * i.mean),
+    }
+}
+
+fn pm(i: &Interval) -> String {
+    pm_with(i, 1.0, &f)
+}
+
+/// A ratio's geometric mean `[lo, hi]`, or the ratio alone.
+fn ratio(i: &Interval) -> String {
+    match (i.lo, i.hi) {
+        (Some(lo), Some(hi)) => format!("{} [{}, {}]", f(i.mean), f(lo), f(hi)),
+        _ => f(i.mean),
+    }
+}
+
 fn csv(x: f64) -> String {
     if x.is_finite() {
         format!("{x}")
@@ -43,78 +72,113 @@ fn csv(x: f64) -> String {
     }
 }
 
+/// An interval's ends for the CSV files (empty without one).
+fn csv_ends(i: &Interval) -> [String; 2] {
+    [i.lo.map_or(String::new(), csv), i.hi.map_or(String::new(), csv)]
+}
+
 /// The variant whose E the others are divided by: `default` if compared, else the first.
-fn baseline(r: &CompareReport) -> Option<&VariantSummary> {
-    r.variants.iter().find(|v| v.name == "default").or(r.variants.first())
+pub(super) fn baseline(variants: &[VariantSummary]) -> Option<&VariantSummary> {
+    variants.iter().find(|v| v.name == "default").or(variants.first())
 }
 
 /// The report as Markdown (what `report.md` holds and the CLI prints).
 pub fn summary(r: &CompareReport) -> String {
     let mut s = String::new();
-    let p = &r.reference.params;
     let _ = writeln!(s, "# compare: {}\n", r.name);
     let _ = writeln!(
         s,
         "Scene `{}`: {} frames, {}×{} pixels ({} see geometry), exposure {} stops, tone map {:?}.\n",
         r.scene, r.frames, r.width, r.height, r.surface_pixels, r.exposure, r.tone_map
     );
-    let _ = writeln!(
-        s,
-        "Reference: per-pixel importance sampling, {} spp, mis {}, {} random numbers in every frame, seed {}; pixel filter: {}. It took {} s to render ({} shadow rays); {} of its {} frames were rendered in this run, the others read from the cache `{}`.\n",
-        p.config.spp,
-        p.config.mis,
-        if p.config.same_every_frame { "the same" } else { "fresh" },
-        p.seed,
-        r.reference.pixel_filter,
-        f(r.reference.seconds),
-        r.reference.shadow_rays,
-        r.reference.frames_rendered,
-        r.frames,
-        r.reference.cache_dir.display()
-    );
-    let base = baseline(r);
-    let _ = writeln!(
-        s,
-        "| variant | lights/frame | preprocess s | ms/frame | total s | shadow rays | RMSE lin | RMSE disp | relMSE lin | relMSE disp | E lin | E disp | E disp ÷ {} | brightness mean [min, max] |",
-        base.map_or("—", |b| b.name.as_str())
-    );
-    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|");
-    for v in &r.variants {
-        let ratio = base.map_or(f64::NAN, |b| v.e[1] / b.e[1]);
+    match &r.reference.source {
+        ReferenceSource::Rendered { params: p, pixel_filter, cache_dir, frames_rendered } => {
+            let _ = writeln!(
+                s,
+                "Reference: per-pixel importance sampling, {} spp, mis {}, {} random numbers in every frame, seed {}; pixel filter: {}. It took {} s to render ({} shadow rays); {} of its {} frames were rendered in this run, the others read from the cache `{}`.\n",
+                p.config.spp,
+                p.config.mis,
+                if p.config.same_every_frame { "the same" } else { "fresh" },
+                p.seed,
+                pixel_filter,
+                f(r.reference.seconds),
+                r.reference.shadow_rays,
+                frames_rendered,
+                r.frames,
+                cache_dir.display()
+            );
+        }
+        ReferenceSource::External { pattern, files } => {
+            let _ = writeln!(
+                s,
+                "Reference: external reference: `{pattern}`, own noise unknown ({} EXR frames, linear RGB, read as given).\n",
+                files.len()
+            );
+        }
+    }
+    if r.seeds > 1 {
+        let once: Vec<&str> = r.variants.iter().filter(|v| !v.uses_seed).map(|v| v.name.as_str()).collect();
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} [{}, {}] |",
-            v.name,
-            v.lights_alive.map_or("—".into(), |l| format!("{l:.1}")),
-            f(v.preprocess_seconds),
-            f(1e3 * v.per_frame_seconds),
-            f(v.total_seconds),
-            v.shadow_rays,
-            f(v.rmse[0]),
-            f(v.rmse[1]),
-            f(v.rel_mse[0]),
-            f(v.rel_mse[1]),
-            f(v.e[0]),
-            f(v.e[1]),
-            f(ratio),
-            f(v.brightness[0]),
-            f(v.brightness[1]),
-            f(v.brightness[2])
+            "Seeds: {} runs of each variant that depends on its seed{}; values are mean ± half-width of the 95% Student-t interval on the mean over the runs (n in the `runs` column); the E ratio is the geometric mean of per-seed ratios [95% interval], paired by seed index; brightness min and max are means over runs (their intervals are in report.csv).\n",
+            r.seeds,
+            if once.is_empty() { String::new() } else { format!(" (run once, as they do not: {})", once.join(", ")) }
         );
+    } else {
+        let _ = writeln!(s, "One run per variant (n = 1, no interval; `--seeds N` gives 95% intervals).\n");
     }
-    let ref_ms = 1e3 * r.reference.seconds / r.frames.max(1) as f64;
+    let base = baseline(&r.variants);
+    let runs = r.seeds > 1;
     let _ = writeln!(
         s,
-        "| *reference's own noise* | — | — | {} | {} | {} | {} | {} | — | — | {} | {} | — | 1 |\n",
-        f(ref_ms),
-        f(r.reference.seconds),
-        r.reference.shadow_rays,
-        f(r.reference.noise_rmse[0]),
-        f(r.reference.noise_rmse[1]),
-        f(r.reference.noise_e[0]),
-        f(r.reference.noise_e[1])
+        "| variant |{} lights/frame | preprocess s | ms/frame | total s | shadow rays | RMSE lin | RMSE disp | relMSE lin | relMSE disp | E lin | E disp | E disp ÷ {} | brightness mean [min, max] |",
+        if runs { " runs |" } else { "" },
+        base.map_or("—", |b| b.name.as_str())
     );
-    let _ = writeln!(s, "A method's RMSE or E is resolved only where it is well above the reference's own noise (last row); otherwise raise the reference's spp.\n");
+    let _ = writeln!(s, "|---|{}---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|", if runs { "---:|" } else { "" });
+    let rays = |x: f64| if x.is_finite() { format!("{x:.0}") } else { "—".into() };
+    let one_decimal = |x: f64| format!("{x:.1}");
+    for v in &r.variants {
+        let _ = writeln!(
+            s,
+            "| {} |{} {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} [{}, {}] |",
+            v.name,
+            if runs { format!(" {} |", v.runs.len()) } else { String::new() },
+            v.lights_alive.as_ref().map_or("—".into(), |l| pm_with(l, 1.0, &one_decimal)),
+            pm(&v.preprocess_seconds),
+            pm_with(&v.per_frame_seconds, 1e3, &f),
+            pm(&v.total_seconds),
+            pm_with(&v.shadow_rays, 1.0, &rays),
+            pm(&v.rmse[0]),
+            pm(&v.rmse[1]),
+            pm(&v.rel_mse[0]),
+            pm(&v.rel_mse[1]),
+            pm(&v.e[0]),
+            pm(&v.e[1]),
+            ratio(&v.e_disp_ratio),
+            pm(&v.brightness[0]),
+            f(v.brightness[1].mean),
+            f(v.brightness[2].mean)
+        );
+    }
+    if let ReferenceSource::Rendered { .. } = r.reference.source {
+        let ref_ms = 1e3 * r.reference.seconds / r.frames.max(1) as f64;
+        let _ = writeln!(
+            s,
+            "| *reference's own noise* |{} — | — | {} | {} | {} | {} | {} | — | — | {} | {} | — | 1 |\n",
+            if runs { " 1 |" } else { "" },
+            f(ref_ms),
+            f(r.reference.seconds),
+            r.reference.shadow_rays,
+            f(r.reference.noise_rmse[0]),
+            f(r.reference.noise_rmse[1]),
+            f(r.reference.noise_e[0]),
+            f(r.reference.noise_e[1])
+        );
+        let _ = writeln!(s, "A method's RMSE or E is resolved only where it is well above the reference's own noise (last row); otherwise raise the reference's spp.\n");
+    } else {
+        let _ = writeln!(s, "\nThe external reference's own noise is unknown: how much of a method's RMSE or E is the reference's cannot be told from these frames.\n");
+    }
     let _ = writeln!(s, "Definitions:\n");
     for d in &r.definitions {
         let _ = writeln!(s, "- {d}");
@@ -122,82 +186,136 @@ pub fn summary(r: &CompareReport) -> String {
     s
 }
 
+/// The columns after `variant,group` of `report.csv` (and, lo/hi, after the means).
+const SUMMARY_COLUMNS: [&str; 14] = [
+    "lights_alive",
+    "preprocess_s",
+    "per_frame_s",
+    "total_s",
+    "shadow_rays",
+    "rmse_lin",
+    "rmse_disp",
+    "rel_mse_lin",
+    "rel_mse_disp",
+    "e_lin",
+    "e_disp",
+    "brightness_mean",
+    "brightness_min",
+    "brightness_max",
+];
+
+/// `report.csv`: one row per variant, the means in the first columns (as a one-seed run
+/// writes them), then `runs`, `uses_seed`, the E ratio and each column's interval ends.
 fn summary_csv(r: &CompareReport) -> String {
-    let mut s = String::from(
-        "variant,group,lights_alive,preprocess_s,per_frame_s,total_s,shadow_rays,rmse_lin,rmse_disp,rel_mse_lin,rel_mse_disp,e_lin,e_disp,brightness_mean,brightness_min,brightness_max\n",
-    );
+    let mut s = format!("variant,group,{},runs,uses_seed,e_disp_ratio,e_disp_ratio_lo,e_disp_ratio_hi", SUMMARY_COLUMNS.join(","));
+    for c in SUMMARY_COLUMNS {
+        let _ = write!(s, ",{c}_lo,{c}_hi");
+    }
+    s.push('\n');
     for v in &r.variants {
-        let _ = writeln!(
+        let missing = Interval::of(&[]);
+        let cols: [&Interval; 14] = [
+            v.lights_alive.as_ref().unwrap_or(&missing),
+            &v.preprocess_seconds,
+            &v.per_frame_seconds,
+            &v.total_seconds,
+            &v.shadow_rays,
+            &v.rmse[0],
+            &v.rmse[1],
+            &v.rel_mse[0],
+            &v.rel_mse[1],
+            &v.e[0],
+            &v.e[1],
+            &v.brightness[0],
+            &v.brightness[1],
+            &v.brightness[2],
+        ];
+        let means: Vec<String> = cols.iter().map(|i| csv(i.mean)).collect();
+        let [rlo, rhi] = csv_ends(&v.e_disp_ratio);
+        let _ = write!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{rlo},{rhi}",
             v.name,
             v.group,
-            v.lights_alive.map_or(String::new(), csv),
-            csv(v.preprocess_seconds),
-            csv(v.per_frame_seconds),
-            csv(v.total_seconds),
-            v.shadow_rays,
-            csv(v.rmse[0]),
-            csv(v.rmse[1]),
-            csv(v.rel_mse[0]),
-            csv(v.rel_mse[1]),
-            csv(v.e[0]),
-            csv(v.e[1]),
-            csv(v.brightness[0]),
-            csv(v.brightness[1]),
-            csv(v.brightness[2])
+            means.join(","),
+            v.runs.len(),
+            v.uses_seed,
+            csv(v.e_disp_ratio.mean)
         );
+        for i in cols {
+            let [lo, hi] = csv_ends(i);
+            let _ = write!(s, ",{lo},{hi}");
+        }
+        s.push('\n');
     }
     let rr = &r.reference;
-    let _ = writeln!(
-        s,
-        "reference_noise,reference,,,{},{},{},{},{},,,{},{},1,1,1",
-        csv(rr.seconds / r.frames.max(1) as f64),
-        csv(rr.seconds),
-        rr.shadow_rays,
-        csv(rr.noise_rmse[0]),
-        csv(rr.noise_rmse[1]),
-        csv(rr.noise_e[0]),
-        csv(rr.noise_e[1])
-    );
+    if let ReferenceSource::Rendered { .. } = rr.source {
+        let _ = writeln!(
+            s,
+            "reference_noise,reference,,,{},{},{},{},{},,,{},{},1,1,1,1,false{}",
+            csv(rr.seconds / r.frames.max(1) as f64),
+            csv(rr.seconds),
+            rr.shadow_rays,
+            csv(rr.noise_rmse[0]),
+            csv(rr.noise_rmse[1]),
+            csv(rr.noise_e[0]),
+            csv(rr.noise_e[1]),
+            // The E ratio with its ends, and every interval's ends: empty.
+            ",".repeat(3 + 2 * SUMMARY_COLUMNS.len())
+        );
+    }
     s
 }
 
+/// The columns after `variant,frame` of `report-frames.csv`.
+const FRAME_COLUMNS: [&str; 10] =
+    ["lights_alive", "shadow_rays", "seconds", "rmse_lin", "rmse_disp", "rel_mse_lin", "rel_mse_disp", "e_lin", "e_disp", "brightness"];
+
+/// `report-frames.csv`: one row per variant and frame, the means over runs first, then
+/// `runs` and each column's interval ends.
 fn frames_csv(r: &CompareReport) -> String {
-    let mut s = String::from(
-        "variant,frame,lights_alive,shadow_rays,seconds,rmse_lin,rmse_disp,rel_mse_lin,rel_mse_disp,e_lin,e_disp,brightness\n",
-    );
+    let mut s = format!("variant,frame,{},runs", FRAME_COLUMNS.join(","));
+    for c in FRAME_COLUMNS {
+        let _ = write!(s, ",{c}_lo,{c}_hi");
+    }
+    s.push('\n');
     for v in &r.variants {
         for fr in &v.per_frame {
-            let _ = writeln!(
-                s,
-                "{},{},{},{},{},{},{},{},{},{},{},{}",
-                v.name,
-                fr.frame,
-                fr.lights_alive.map_or(String::new(), |l| l.to_string()),
-                fr.shadow_rays.map_or(String::new(), |l| l.to_string()),
-                csv(fr.seconds),
-                csv(fr.rmse[0]),
-                csv(fr.rmse[1]),
-                csv(fr.rel_mse[0]),
-                csv(fr.rel_mse[1]),
-                fr.e.map_or(String::new(), |e| csv(e[0])),
-                fr.e.map_or(String::new(), |e| csv(e[1])),
-                csv(fr.brightness)
-            );
+            let missing = Interval::of(&[]);
+            let e = fr.e.as_ref();
+            let cols: [&Interval; 10] = [
+                fr.lights_alive.as_ref().unwrap_or(&missing),
+                fr.shadow_rays.as_ref().unwrap_or(&missing),
+                &fr.seconds,
+                &fr.rmse[0],
+                &fr.rmse[1],
+                &fr.rel_mse[0],
+                &fr.rel_mse[1],
+                e.map_or(&missing, |e| &e[0]),
+                e.map_or(&missing, |e| &e[1]),
+                &fr.brightness,
+            ];
+            let means: Vec<String> = cols.iter().map(|i| csv(i.mean)).collect();
+            let _ = write!(s, "{},{},{},{}", v.name, fr.frame, means.join(","), v.runs.len());
+            for i in cols {
+                let [lo, hi] = csv_ends(i);
+                let _ = write!(s, ",{lo},{hi}");
+            }
+            s.push('\n');
         }
     }
     for fr in &r.reference.per_frame {
         let _ = writeln!(
             s,
-            "reference_noise,{},,{},{},{},{},,,{},{},1",
+            "reference_noise,{},,{},{},{},{},,,{},{},1,1{}",
             fr.frame,
             fr.shadow_rays,
             csv(fr.seconds),
             csv(fr.noise_rmse[0]),
             csv(fr.noise_rmse[1]),
             fr.noise_e.map_or(String::new(), |e| csv(e[0])),
-            fr.noise_e.map_or(String::new(), |e| csv(e[1]))
+            fr.noise_e.map_or(String::new(), |e| csv(e[1])),
+            ",".repeat(2 * FRAME_COLUMNS.len())
         );
     }
     s
@@ -225,7 +343,9 @@ fn write_previews(
             .iter()
             .filter_map(|(name, frames)| {
                 let img = frames.get(k)?;
-                let label = match r.variants.iter().find(|v| &v.name == name).and_then(|v| v.per_frame.get(t as usize)) {
+                // The strip shows each variant's run 0, labelled with that run's RMSE.
+                let run0 = r.variants.iter().find(|v| &v.name == name).and_then(|v| v.runs.first());
+                let label = match run0.and_then(|run| run.per_frame.iter().find(|fr| fr.frame == t)) {
                     Some(fr) => format!("{name}  RMSE {}", f(fr.rmse[1])),
                     None => format!("{name}  frame {t}"),
                 };
