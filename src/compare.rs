@@ -81,7 +81,8 @@ pub struct CompareOptions {
     pub seeds: u32,
     /// Score against EXR frames made elsewhere instead of rendering the reference
     /// (`--reference-frames`): a path with a run of `#` replaced by the zero-padded frame
-    /// number (`ref/####.exr`: frame 0 is `ref/0000.exr`), linear RGB of the camera's size.
+    /// number (`ref/####.exr`: frame 0 is `ref/0000.exr`; relative to the working
+    /// directory), linear RGB of the camera's size.
     pub reference_frames: Option<String>,
 }
 

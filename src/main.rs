@@ -72,7 +72,8 @@ enum Command {
         seeds: u32,
         /// Score against EXR frames made by another renderer instead of rendering the
         /// reference: `#`s are replaced by the zero-padded frame number (e.g. `ref/####.exr`,
-        /// frame 0 = `ref/0000.exr`); linear RGB, the camera's size. Its own noise is unknown.
+        /// frame 0 = `ref/0000.exr`, relative to the working directory); linear RGB, the
+        /// camera's size. Its own noise is unknown.
         #[arg(long, value_name = "PATTERN", conflicts_with_all = ["reference_spp", "no_cache", "cache"])]
         reference_frames: Option<String>,
         /// Run even when the memory estimate exceeds `input.max_memory`.
