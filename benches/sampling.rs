@@ -30,7 +30,7 @@ fn main() {
         let mut map = EnvMap::constant(1, 1, glam::Vec3::ZERO);
         for _ in 0..5 {
             let t0 = Instant::now();
-            map = EnvMap { width: w, height: h, texels: render_sky(&p, w, h) };
+            map = EnvMap::new(w, h, render_sky(&p, w, h));
             render.push(1e3 * t0.elapsed().as_secs_f64());
             let t0 = Instant::now();
             std::hint::black_box(Distribution2D::new(&map));

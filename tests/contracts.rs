@@ -7,7 +7,7 @@ use crate::common::{chi2, chi2_p_value, scene_in, temp_dir, world_for};
 use dibl_ecs::color::luminance;
 use dibl_ecs::components::{Lifetime, Light, RadianceTrack, Sample};
 use dibl_ecs::envmap::io::write_exr;
-use dibl_ecs::envmap::{dir_to_uv, texel_of, texel_solid_angle};
+use dibl_ecs::envmap::{EnvMap, Interpolation};
 use dibl_ecs::resources::{PrimaryHit, Resources};
 use dibl_ecs::scene::to_ron;
 use dibl_ecs::systems::build_schedule;
@@ -90,15 +90,23 @@ fn every_sampler_keeps_its_contract() {
     let dir = temp_dir("contract-sampler");
     let map = write_test_map(&dir);
     let (w, h) = (16usize, 8usize);
-    let power: DVec3 = (0..w * h).map(|k| map[k].as_dvec3() * texel_solid_angle(k / w, w, h)).sum();
-    for (name, preset) in SamplerConfig::presets() {
+    // Every preset on the map under every interpolation: the contract holds for the
+    // function the map is, binned by the cells the sampler declares.
+    for (interpolation, (preset_name, preset)) in [Interpolation::Nearest, Interpolation::Bilinear]
+        .into_iter()
+        .flat_map(|i| SamplerConfig::presets().into_iter().map(move |p| (i, p)))
+    {
+        let name = format!("{preset_name} ({interpolation:?})");
+        let env_map = EnvMap::new(w, h, map.clone()).with_interpolation(interpolation);
+        let power: DVec3 = env_map.power();
         // Enough samples that a 10% bias of the uniform sampler (the noisiest) is > 4σ.
         let n = 1 << 16;
         let sampler = preset.with_samples_per_frame(n);
         let frames = 3;
         let text = format!(
-            r#"Scene(name: "s", {SMALL_GEOMETRY} environment: Rotating(path: "map.exr", frames: {frames}, turns: 0.0),
+            r#"Scene(name: "s", {SMALL_GEOMETRY} environment: Rotating(path: "map.exr", frames: {frames}, turns: 0.0, interpolation: {}),
                 schedule: (seed: 3, sampler: {}, clusterer: PerFrame))"#,
+            to_ron(&interpolation),
             to_ron(&sampler)
         );
         let (world, res, _) = preprocess(&text, &dir);
@@ -132,19 +140,17 @@ fn every_sampler_keeps_its_contract() {
                 );
             }
         }
-        // Directions follow the sampler's own texel probabilities (chi-square, frame 0). Every
-        // sampler must state them: one without a closed-form density needs its own test.
-        let p = sampler
-            .texel_probabilities(&dibl_ecs::envmap::EnvMap { width: w, height: h, texels: map.clone() })
-            .unwrap_or_else(|| panic!("{name}: no texel probabilities to test against"));
+        // Directions follow the sampler's own bin probabilities (chi-square, frame 0), binned
+        // by the bins it declares. Every sampler must state them: one without a closed-form
+        // density needs its own test.
+        let bins = sampler.bin_probabilities(&env_map).unwrap_or_else(|| panic!("{name}: no bin probabilities to test against"));
         {
             let first: Vec<&Sample> = samples.iter().filter(|s| s.frame == 0).collect();
-            let mut observed = vec![0.0; w * h];
+            let mut observed = vec![0.0; bins.probabilities.len()];
             for s in &first {
-                let (i, j) = texel_of(dir_to_uv(s.dir), w, h);
-                observed[j * w + i] += 1.0;
+                observed[bins.bin_of(s.dir)] += 1.0;
             }
-            let expected: Vec<f64> = p.iter().map(|q| q * first.len() as f64).collect();
+            let expected: Vec<f64> = bins.probabilities.iter().map(|q| q * first.len() as f64).collect();
             let (stat, dof) = chi2(&observed, &expected);
             let pv = chi2_p_value(stat, dof);
             assert!(pv > 1e-4, "{name}: chi-square {stat:.1} on {dof} dof, p = {pv:.2e}");

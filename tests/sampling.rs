@@ -2,7 +2,7 @@
 //! sampler's own pdf, normalisation, extreme dynamic range, black frames, pdf consistency.
 
 use crate::common::{chi2, chi2_p_value};
-use dibl_ecs::envmap::{texel_solid_angle, uv_to_dir, Distribution2D, EnvMap};
+use dibl_ecs::envmap::{texel_solid_angle, uv_to_dir, Distribution2D, EnvMap, PiecewiseConstant2D};
 use dibl_ecs::systems::sampling::{draw_frame, xi_points, Draw, XiPattern};
 use glam::Vec3;
 use std::f64::consts::PI;
@@ -20,7 +20,7 @@ fn test_map() -> EnvMap {
             }
         })
         .collect();
-    EnvMap { width: w, height: h, texels }
+    EnvMap::new(w, h, texels)
 }
 
 fn uv64(d: Vec3) -> (f64, f64) {
@@ -32,7 +32,7 @@ fn uv64(d: Vec3) -> (f64, f64) {
 /// Counts of `n` samples over a grid twice as fine as the texels (so the within-texel
 /// distribution is tested too) against the expected counts from the pdf in (u, v).
 fn chi2_of_sampler(map: &EnvMap, n: u32, pattern: XiPattern) -> f64 {
-    let dist = Distribution2D::new(map);
+    let dist = PiecewiseConstant2D::new(map);
     let (w, h) = (map.width, map.height);
     let (fw, fh) = (2 * w, 2 * h);
     let mut observed = vec![0.0; fw * fh];
@@ -73,7 +73,7 @@ fn chi_square_rejects_a_wrong_pdf() {
     let mut other = map.clone();
     other.texels[20] *= 3.0;
     let dist = Distribution2D::new(&map);
-    let dist_other = Distribution2D::new(&other);
+    let dist_other = PiecewiseConstant2D::new(&other);
     let n = 200_000;
     let mut observed = vec![0.0; map.width * map.height];
     for s in draw_frame(&map, &dist, 0, &Draw { samples: n, xi: XiPattern::Independent, same_every_frame: false }, 1) {
@@ -135,7 +135,7 @@ fn dim_texels_keep_their_rate_beside_a_1e9_texel() {
     let (w, h) = (8, 4);
     let mut map = EnvMap::constant(w, h, Vec3::ONE);
     map.texels[1 * w + 5] = Vec3::splat(1e9);
-    let dist = Distribution2D::new(&map);
+    let dist = PiecewiseConstant2D::new(&map);
     let total: f64 = dist.rows.iter().map(|r| r.func.iter().sum::<f64>()).sum();
     for j in 0..h {
         for i in 0..w {

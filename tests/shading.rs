@@ -116,7 +116,7 @@ fn background_pixels_show_the_environment_in_their_direction() {
     let (w, h) = (16usize, 8usize);
     let texels: Vec<Vec3> = (0..w * h).map(|k| Vec3::new(k as f32, (k % w) as f32, (k / w) as f32)).collect();
     write_exr(&dir.join("map.exr"), w, h, &texels).unwrap();
-    let map = EnvMap { width: w, height: h, texels: texels.clone() };
+    let map = EnvMap::new(w, h, texels.clone());
     for (target, texel) in [((1.0, 0.0, 0.0), (w / 4, h / 2)), ((0.0, 0.0, 1.0), (w / 2, h / 2)), ((-1.0, 0.0, 0.0), (3 * w / 4, h / 2))] {
         let text = format!(
             r#"Scene(name: "bg", camera: (eye: (0.0, 0.0, 0.0), target: ({:.1}, -0.01, {:.1}), fov_y: 90.0, width: 33, height: 33),

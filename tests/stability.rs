@@ -5,7 +5,7 @@ use crate::common::{scene_in, temp_dir};
 use dibl_ecs::app::{play, PlayOptions};
 use dibl_ecs::envmap::io::{decode_env, write_exr};
 use dibl_ecs::envmap::sky::{render_sky, SkyParams};
-use dibl_ecs::envmap::{texel_solid_angle, Distribution2D, EnvMap};
+use dibl_ecs::envmap::{texel_solid_angle, Distribution2D, EnvMap, PiecewiseConstant2D};
 use dibl_ecs::systems::sampling::{draw_frame, Draw, XiPattern};
 use glam::{Vec3, Vec3A};
 use std::path::Path;
@@ -49,7 +49,7 @@ fn sun_1e6_and_1e9_times_the_sky() {
             ground_albedo: 0.2,
         };
         for (w, h) in [(64, 32), (512, 256)] {
-            let map = EnvMap { width: w, height: h, texels: render_sky(&p, w, h) };
+            let map = EnvMap::new(w, h, render_sky(&p, w, h));
             assert!(map.first_invalid().is_none());
             check_sampling(&map, 20_000, 0.01);
         }
@@ -86,14 +86,14 @@ fn a_single_nonzero_texel_and_energy_at_the_poles() {
 fn tiny_and_very_wide_maps() {
     for (w, h) in [(1, 1), (2, 1), (4, 2), (8192, 16)] {
         let texels = (0..w * h).map(|k| Vec3::splat(1.0 + (k % 7) as f32)).collect();
-        check_sampling(&EnvMap { width: w, height: h, texels }, 20_000, 0.01);
+        check_sampling(&EnvMap::new(w, h, texels), 20_000, 0.01);
     }
 }
 
 #[test]
 fn xi_at_the_ends_and_on_texel_boundaries() {
-    let map = EnvMap { width: 8, height: 4, texels: (0..32).map(|k| Vec3::splat(if k % 3 == 0 { 0.0 } else { k as f32 })).collect() };
-    let dist = Distribution2D::new(&map);
+    let map = EnvMap::new(8, 4, (0..32).map(|k| Vec3::splat(if k % 3 == 0 { 0.0 } else { k as f32 })).collect());
+    let dist = PiecewiseConstant2D::new(&map);
     let one = 1.0 - f64::EPSILON;
     let mut xis = vec![(0.0, 0.0), (one, one), (0.0, one), (one, 0.0)];
     // Every CDF step of the marginal and of each row, exactly and one ulp below.

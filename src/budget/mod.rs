@@ -161,7 +161,7 @@ fn texels(env: &EnvironmentConfig, assets: &Assets) -> Option<(u64, String)> {
             return Some((*width as u64 * *height as u64, String::new()))
         }
         EnvironmentConfig::Sequence { pattern, start, .. } => pattern_path(pattern, *start),
-        EnvironmentConfig::Static { path } | EnvironmentConfig::Rotating { path, .. } => path.clone(),
+        EnvironmentConfig::Static { path, .. } | EnvironmentConfig::Rotating { path, .. } => path.clone(),
     };
     let shown = assets.display_path(&file);
     let (w, h) = dimensions(&shown, &assets.read(&file).ok()?).ok()?;

@@ -99,8 +99,8 @@ fn cache_key(scene: &Scene, p: &ReferenceParams) -> Result<String> {
         }
     }
     match &scene.environment {
-        EnvironmentConfig::Sequence { pattern, start, end } => names.extend((*start..=*end).map(|n| pattern_path(pattern, n))),
-        EnvironmentConfig::Static { path } | EnvironmentConfig::Rotating { path, .. } => names.push(path.clone()),
+        EnvironmentConfig::Sequence { pattern, start, end, .. } => names.extend((*start..=*end).map(|n| pattern_path(pattern, n))),
+        EnvironmentConfig::Static { path, .. } | EnvironmentConfig::Rotating { path, .. } => names.push(path.clone()),
         _ => {}
     }
     let files = names

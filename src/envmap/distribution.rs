@@ -1,11 +1,13 @@
-//! Importance sampling of a lat-long map: a piecewise-constant 2-D distribution
-//! over the image, `p(u, v) ∝ luminance · sin θ`, turned into a solid-angle pdf
-//! `p(ω) = p(u, v) / (2π² sin θ)`.
+//! Importance sampling of a lat-long map: [`Distribution2D`] picks the distribution of the
+//! map's [`Interpolation`]. This file holds the nearest-texel one, a piecewise-constant 2-D
+//! distribution over the image, `p(u, v) ∝ luminance · sin θ`, turned into a solid-angle
+//! pdf `p(ω) = p(u, v) / (2π² sin θ)`; the bilinear one is in [`super::bilinear`].
 //!
 //! CDFs are f64: with f32 a texel 10⁹ times brighter than the rest leaves the dim texels'
 //! CDF steps below the f32 resolution of the running sum, and they are never drawn.
 
-use super::EnvMap;
+use super::bilinear::PiecewiseBilinear2D;
+use super::{CellGrid, EnvMap, Interpolation};
 use crate::color::luminance_f64;
 use glam::Vec3;
 use std::f64::consts::PI;
@@ -93,12 +95,84 @@ pub struct EnvSample {
     pub pdf: f64,
     /// Texel `(i, j)` the direction lies in.
     pub texel: (usize, usize),
+    /// The `(u, v)` drawn (v kept off the poles), in f64: where the sample's radiance is
+    /// evaluated ([`EnvMap::sample_radiance`]), as the f32 `dir` may round across an edge.
+    pub uv: (f64, f64),
 }
 
-/// The 2-D sampling distribution of one lat-long frame: a marginal over rows and a
-/// conditional per row, weights `luminance(texel) · sin θ_centre`.
+/// The sampling distribution of one lat-long frame, as the frame's [`Interpolation`] asks.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Distribution2D {
+pub enum Distribution2D {
+    /// For `Nearest` maps: piecewise constant per texel.
+    Constant(PiecewiseConstant2D),
+    /// For `Bilinear` maps: piecewise bilinear between texel centres.
+    Bilinear(PiecewiseBilinear2D),
+}
+
+impl Distribution2D {
+    /// Build the distribution of `map`'s interpolation. Texels of zero (or negative, or
+    /// non-finite) luminance get weight 0.
+    pub fn new(map: &EnvMap) -> Self {
+        match map.interpolation {
+            Interpolation::Nearest => Distribution2D::Constant(PiecewiseConstant2D::new(map)),
+            Interpolation::Bilinear => Distribution2D::Bilinear(PiecewiseBilinear2D::new(map)),
+        }
+    }
+
+    /// `∫ p̃(u, v) du dv` of the unnormalised density; 0 for an all-black frame.
+    pub fn integral(&self) -> f64 {
+        match self {
+            Distribution2D::Constant(d) => d.integral(),
+            Distribution2D::Bilinear(d) => d.integral(),
+        }
+    }
+
+    /// True when the frame has no light to sample.
+    pub fn is_black(&self) -> bool {
+        !(self.integral() > 0.0)
+    }
+
+    /// Draw a direction from `ξ ∈ [0, 1)²`. `None` only for an all-black frame.
+    #[inline]
+    pub fn sample(&self, xi: (f64, f64)) -> Option<EnvSample> {
+        match self {
+            Distribution2D::Constant(d) => d.sample(xi),
+            Distribution2D::Bilinear(d) => d.sample(xi),
+        }
+    }
+
+    /// Solid-angle pdf `p(ω)` of drawing unit direction `d` (1/sr): the density
+    /// [`Distribution2D::sample`] draws from.
+    #[inline]
+    pub fn pdf(&self, d: Vec3) -> f64 {
+        match self {
+            Distribution2D::Constant(dist) => dist.pdf(d),
+            Distribution2D::Bilinear(dist) => dist.pdf(d),
+        }
+    }
+
+    /// The cells the density is smooth inside (the map's [`EnvMap::cells`]).
+    pub fn cells(&self) -> CellGrid {
+        match self {
+            Distribution2D::Constant(d) => CellGrid { columns: d.width, rows: d.height, u_offset: 0.0 },
+            Distribution2D::Bilinear(d) => d.cells(),
+        }
+    }
+
+    /// Probability that [`Distribution2D::sample`] lands in cell `(i, j)` of
+    /// [`Distribution2D::cells`]; the cells' probabilities sum to 1 (0 for a black frame).
+    pub fn cell_probability(&self, i: usize, j: usize) -> f64 {
+        match self {
+            Distribution2D::Constant(d) => d.texel_probability(i, j),
+            Distribution2D::Bilinear(d) => d.cell_probability(i, j),
+        }
+    }
+}
+
+/// The piecewise-constant 2-D sampling distribution of one nearest-texel lat-long frame: a
+/// marginal over rows and a conditional per row, weights `luminance(texel) · sin θ_centre`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PiecewiseConstant2D {
     /// Map width (columns, u).
     pub width: usize,
     /// Map height (rows, v).
@@ -109,7 +183,7 @@ pub struct Distribution2D {
     pub marginal: Distribution1D,
 }
 
-impl Distribution2D {
+impl PiecewiseConstant2D {
     /// Build from a frame. Texels of zero (or negative, or non-finite) luminance get weight 0.
     pub fn new(map: &EnvMap) -> Self {
         let (w, h) = (map.width, map.height);
@@ -121,7 +195,7 @@ impl Distribution2D {
             })
             .collect();
         let marginal = Distribution1D::new(rows.iter().map(|r| r.integral));
-        Distribution2D { width: w, height: h, rows, marginal }
+        PiecewiseConstant2D { width: w, height: h, rows, marginal }
     }
 
     /// `∫ p̃(u, v) du dv` of the unnormalised weights; 0 for an all-black frame.
@@ -134,7 +208,7 @@ impl Distribution2D {
         !(self.integral() > 0.0)
     }
 
-    /// Probability that [`Distribution2D::sample`] lands in texel `(i, j)`; the texels'
+    /// Probability that [`PiecewiseConstant2D::sample`] lands in texel `(i, j)`; the texels'
     /// probabilities sum to 1 (0 for an all-black frame).
     pub fn texel_probability(&self, i: usize, j: usize) -> f64 {
         let bin = |d: &Distribution1D, k: usize| if d.integral > 0.0 { d.func[k] / (d.integral * d.len() as f64) } else { 0.0 };
@@ -151,7 +225,7 @@ impl Distribution2D {
         let v = off_pole(v);
         let sin_t = (v * PI).sin();
         let pdf = pdf_u * pdf_v / (2.0 * PI * PI * sin_t);
-        Some(EnvSample { dir: super::uv_to_dir(u, v), pdf, texel: (i, j) })
+        Some(EnvSample { dir: super::uv_to_dir(u, v), pdf, texel: (i, j), uv: (u, v) })
     }
 
     /// Solid-angle pdf `p(ω)` of drawing unit direction `d` (1/sr).
@@ -173,7 +247,7 @@ impl Distribution2D {
 /// `ξ = 0` lands exactly on the zenith; sample and pdf both use the clamped value, so they
 /// agree, and the set of clamped points has measure zero.
 #[inline]
-fn off_pole(v: f64) -> f64 {
+pub(crate) fn off_pole(v: f64) -> f64 {
     v.clamp(f64::EPSILON, 1.0 - f64::EPSILON)
 }
 
@@ -220,7 +294,7 @@ mod tests {
 
     #[test]
     fn black_map_samples_nothing() {
-        let d = Distribution2D::new(&EnvMap::constant(8, 4, Vec3::ZERO));
+        let d = PiecewiseConstant2D::new(&EnvMap::constant(8, 4, Vec3::ZERO));
         assert!(d.is_black());
         assert!(d.sample((0.3, 0.7)).is_none());
         assert_eq!(d.pdf(Vec3::Y), 0.0);

@@ -83,7 +83,7 @@ fn decode_exr(path: &Path, bytes: &[u8], max_texels: u64) -> Result<EnvMap> {
     if px.texels.len() != px.width * px.height {
         return Err(Error::OutOfMemory { bytes: (px.width * px.height * 12) as u64, what: format!("the map {}", path.display()) });
     }
-    Ok(EnvMap { width: px.width, height: px.height, texels: px.texels })
+    Ok(EnvMap::new(px.width, px.height, px.texels))
 }
 
 fn decode_hdr(path: &Path, bytes: &[u8], max_texels: u64) -> Result<EnvMap> {
@@ -93,7 +93,7 @@ fn decode_hdr(path: &Path, bytes: &[u8], max_texels: u64) -> Result<EnvMap> {
     check_size(path, w as usize, h as usize, max_texels)?;
     let img = image::DynamicImage::from_decoder(decoder).map_err(|e| Error::image(path, format!("HDR: {e}")))?.into_rgb32f();
     let texels = img.pixels().map(|p| Vec3::new(p.0[0], p.0[1], p.0[2])).collect();
-    Ok(EnvMap { width: w as usize, height: h as usize, texels })
+    Ok(EnvMap::new(w as usize, h as usize, texels))
 }
 
 fn check_size(path: &Path, w: usize, h: usize, max_texels: u64) -> Result<()> {

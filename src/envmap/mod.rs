@@ -3,17 +3,54 @@
 //!
 //! Convention (Mitsuba 3's `envmap` with identity transform): a unit direction
 //! `d = (x, y, z)` maps to `u = fract(atan2(x, −z) / 2π)`, `v = acos(y) / π`; texel
-//! `(i, j) = (⌊u·W⌋, ⌊v·H⌋)`, row 0 at the zenith. Texels are constant (no filtering).
+//! `(i, j) = (⌊u·W⌋, ⌊v·H⌋)`, row 0 at the zenith.
+//!
+//! How the texels make a function of direction is the map's [`Interpolation`]:
+//! - `Nearest`: each texel is constant over its cell `[i/W, (i+1)/W) × [j/H, (j+1)/H)`;
+//!   sampled by the piecewise-constant [`PiecewiseConstant2D`].
+//! - `Bilinear`: the texels are the nodes of a bilinear interpolant, with Mitsuba 3's
+//!   placement for lat-long maps: column `i` at `u = (i + ½)/W` (periodic in u, so the
+//!   seam interpolates between columns W−1 and 0), row `j` at `v = j/(H − 1)` (rows 0 and
+//!   H−1 on the poles; a single row is constant in v); sampled by the continuous
+//!   [`PiecewiseBilinear2D`] ([`bilinear`]).
+//!
+//! Lookup ([`EnvMap::lookup`]), the radiance of a drawn sample ([`EnvMap::sample_radiance`])
+//! and the sampling distribution ([`Distribution2D::new`]) all dispatch on the map's mode, so
+//! the background, the lights and the reference see one function.
 
+pub mod bilinear;
 pub mod distribution;
 pub mod io;
 pub mod sky;
 pub mod source;
 
 use glam::{DVec3, Vec2, Vec3};
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-pub use distribution::Distribution2D;
+pub use bilinear::PiecewiseBilinear2D;
+pub use distribution::{Distribution2D, EnvSample, PiecewiseConstant2D};
+
+/// How a lat-long map's texels become radiance between texel centres (the scene file's
+/// `interpolation` of every environment source).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Interpolation {
+    /// Each texel is constant over its cell (no filtering). The default: the renderer's
+    /// original behaviour, bit for bit.
+    #[default]
+    Nearest,
+    /// Bilinear between texel centres (Mitsuba 3's `filter_type = bilinear` placement):
+    /// continuous everywhere, also across the u = 0/1 seam.
+    Bilinear,
+}
+
+impl Interpolation {
+    /// True for the default, [`Interpolation::Nearest`] (left out when a scene is written,
+    /// so the reference cache keys of scenes that do not set it stay what they were).
+    pub fn is_nearest(&self) -> bool {
+        *self == Interpolation::Nearest
+    }
+}
 
 /// One lat-long HDR frame: `width × height` linear RGB texels, row-major, row 0 at the zenith.
 #[derive(Clone, Debug, PartialEq)]
@@ -24,12 +61,26 @@ pub struct EnvMap {
     pub height: usize,
     /// Linear RGB radiance, `texels[j * width + i]`.
     pub texels: Vec<Vec3>,
+    /// How the texels are interpolated, for lookup and sampling alike.
+    pub interpolation: Interpolation,
 }
 
 impl EnvMap {
-    /// A map of constant radiance `c`.
+    /// A map of the given texels (row-major, `width · height` of them), nearest-texel.
+    pub fn new(width: usize, height: usize, texels: Vec<Vec3>) -> Self {
+        debug_assert_eq!(texels.len(), width * height);
+        EnvMap { width, height, texels, interpolation: Interpolation::Nearest }
+    }
+
+    /// A map of constant radiance `c`, nearest-texel.
     pub fn constant(width: usize, height: usize, c: Vec3) -> Self {
-        EnvMap { width, height, texels: vec![c; width * height] }
+        EnvMap::new(width, height, vec![c; width * height])
+    }
+
+    /// The same texels under `interpolation`.
+    pub fn with_interpolation(mut self, interpolation: Interpolation) -> Self {
+        self.interpolation = interpolation;
+        self
     }
 
     /// Radiance of texel `(i, j)`.
@@ -38,23 +89,116 @@ impl EnvMap {
         self.texels[j * self.width + i]
     }
 
-    /// Radiance `L(d)` seen along unit direction `d` (piecewise constant per texel).
+    /// Radiance `L(d)` seen along unit direction `d`, under the map's interpolation.
     #[inline]
     pub fn lookup(&self, d: Vec3) -> Vec3 {
-        let (i, j) = texel_of(dir_to_uv(d), self.width, self.height);
-        self.texel(i, j)
+        match self.interpolation {
+            Interpolation::Nearest => {
+                let (i, j) = texel_of(dir_to_uv(d), self.width, self.height);
+                self.texel(i, j)
+            }
+            // f64 (u, v): an f32 u resolves only ~10⁻⁷ of a turn, coarse for the lerp
+            // weights of wide maps.
+            Interpolation::Bilinear => bilinear::eval(self, dir_to_uv_f64(d.as_dvec3())),
+        }
+    }
+
+    /// Radiance at `(u, v)` ∈ [0, 1]², under the map's interpolation.
+    #[inline]
+    pub fn eval_uv(&self, uv: (f64, f64)) -> Vec3 {
+        match self.interpolation {
+            Interpolation::Nearest => {
+                let (i, j) = texel_of_f64(uv, self.width, self.height);
+                self.texel(i, j)
+            }
+            Interpolation::Bilinear => bilinear::eval(self, uv),
+        }
     }
 
     /// Radiance at the direction of a sample drawn from this map's [`Distribution2D`]: the
-    /// value the sampler's pdf was built for.
+    /// value the sampler's pdf was built for (the sample's own texel, or the interpolant at
+    /// its own `(u, v)`, not at its f32 direction, which may round across a texel edge).
     #[inline]
-    pub fn sample_radiance(&self, s: &distribution::EnvSample) -> Vec3 {
-        self.texel(s.texel.0, s.texel.1)
+    pub fn sample_radiance(&self, s: &EnvSample) -> Vec3 {
+        match self.interpolation {
+            Interpolation::Nearest => self.texel(s.texel.0, s.texel.1),
+            Interpolation::Bilinear => bilinear::eval(self, s.uv),
+        }
+    }
+
+    /// The map's power `∫ L(ω) dω` (linear RGB × sr) under its interpolation, exact for the
+    /// function [`EnvMap::lookup`] evaluates.
+    pub fn power(&self) -> DVec3 {
+        let (w, h) = (self.width, self.height);
+        match self.interpolation {
+            Interpolation::Nearest => (0..w * h).map(|k| self.texels[k].as_dvec3() * texel_solid_angle(k / w, w, h)).sum(),
+            Interpolation::Bilinear => bilinear::power(self),
+        }
+    }
+
+    /// The cells the map's radiance and sampling density are smooth inside: the texels for
+    /// `Nearest`, the cells between texel centres for `Bilinear`. Samplers state their bin
+    /// probabilities over these cells.
+    pub fn cells(&self) -> CellGrid {
+        match self.interpolation {
+            Interpolation::Nearest => CellGrid { columns: self.width, rows: self.height, u_offset: 0.0 },
+            Interpolation::Bilinear => bilinear::cells(self.width, self.height),
+        }
+    }
+
+    /// The texels the radiance inside cell `(i, j)` of [`EnvMap::cells`] is made of: the
+    /// texel itself (four times) for `Nearest`, the cell's four corners for `Bilinear`.
+    pub fn cell_texels(&self, i: usize, j: usize) -> [(usize, usize); 4] {
+        match self.interpolation {
+            Interpolation::Nearest => [(i, j); 4],
+            Interpolation::Bilinear => bilinear::cell_corners(self.width, self.height, i, j),
+        }
     }
 
     /// The index of the first texel that is NaN, infinite or negative, if any.
     pub fn first_invalid(&self) -> Option<usize> {
         self.texels.iter().position(|c| !(c.is_finite() && c.min_element() >= 0.0))
+    }
+}
+
+/// A lat-long grid of cells: `columns × rows` equal steps of `(u − u_offset) mod 1` and of
+/// `v`, cell `(i, j)` at index `j · columns + i`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CellGrid {
+    /// Cells per row (in u), ≥ 1.
+    pub columns: usize,
+    /// Rows of cells (in v), ≥ 1.
+    pub rows: usize,
+    /// Where column 0 starts, in u (0 for texels; ½/W for the cells between texel centres).
+    pub u_offset: f64,
+}
+
+impl CellGrid {
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.columns * self.rows
+    }
+
+    /// True for a grid without cells (never for a map's grid).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Cell `(i, j)` holding `(u, v)`, clamped into the grid.
+    pub fn cell_of_uv(&self, (u, v): (f64, f64)) -> (usize, usize) {
+        let mut x = u - self.u_offset;
+        x -= x.floor();
+        (((x * self.columns as f64) as usize).min(self.columns - 1), ((v * self.rows as f64) as usize).min(self.rows - 1))
+    }
+
+    /// Cell `(i, j)` holding direction `d` (f64 mapping).
+    pub fn cell_of(&self, d: Vec3) -> (usize, usize) {
+        self.cell_of_uv(dir_to_uv_f64(d.as_dvec3()))
+    }
+
+    /// Solid angle (sr) of a cell in row `j` (every cell of a row has the same).
+    pub fn solid_angle(&self, j: usize) -> f64 {
+        texel_solid_angle(j, self.columns, self.rows)
     }
 }
 

@@ -41,13 +41,20 @@ pub fn sky_params(cfg: &EnvironmentConfig, t: u32) -> Option<SkyParams> {
 /// A loaded frame and how many of its texels the `Zero` policy replaced.
 pub type Loaded = (EnvMap, u64);
 
-/// Load frame `t` of the VEM. Files are checked for negative, NaN and infinite texels
-/// under `input`'s policy, and refused past `input.max_texels`.
+/// Load frame `t` of the VEM, carrying the source's interpolation. Files are checked for
+/// negative, NaN and infinite texels under `input`'s policy, and refused past
+/// `input.max_texels`.
 pub fn load_frame(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets, t: u32) -> Result<Loaded> {
+    let (mut map, changed) = load_source(cfg, input, assets, t)?;
+    map.interpolation = cfg.interpolation();
+    Ok((map, changed))
+}
+
+fn load_source(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets, t: u32) -> Result<Loaded> {
     match cfg {
         EnvironmentConfig::Sequence { pattern, start, .. } => read_checked(assets, &pattern_path(pattern, start + t), input),
-        EnvironmentConfig::Static { path } => read_checked(assets, path, input),
-        EnvironmentConfig::Rotating { path, frames, turns } => {
+        EnvironmentConfig::Static { path, .. } => read_checked(assets, path, input),
+        EnvironmentConfig::Rotating { path, frames, turns, .. } => {
             let (map, changed) = read_checked(assets, path, input)?;
             let angle = turns * std::f32::consts::TAU * t as f32 / *frames as f32;
             Ok((rotate_y(&map, angle), changed))
@@ -55,7 +62,7 @@ pub fn load_frame(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets,
         EnvironmentConfig::SunSky { width, height, .. } => {
             let p = sky_params(cfg, t).expect("SunSky has sky params");
             let (w, h) = (*width as usize, *height as usize);
-            let map = EnvMap { width: w, height: h, texels: render_sky(&p, w, h) };
+            let map = EnvMap::new(w, h, render_sky(&p, w, h));
             if let Some(k) = map.first_invalid() {
                 // Only reachable when sun_to_sky · scale overflows f32 once splatted into a texel.
                 return Err(Error::image(
@@ -133,7 +140,7 @@ pub fn rotate_y(map: &EnvMap, angle: f32) -> EnvMap {
             map.texel(i, j)
         })
         .collect();
-    EnvMap { width: w, height: h, texels }
+    EnvMap { width: w, height: h, texels, interpolation: map.interpolation }
 }
 
 #[cfg(test)]
@@ -149,7 +156,7 @@ mod tests {
     #[test]
     fn full_turn_is_identity_and_quarter_turn_shifts_columns() {
         let w = 8;
-        let map = EnvMap { width: w, height: 4, texels: (0..32).map(|k| Vec3::splat(k as f32)).collect() };
+        let map = EnvMap::new(w, 4, (0..32).map(|k| Vec3::splat(k as f32)).collect());
         assert_eq!(rotate_y(&map, std::f32::consts::TAU), map);
         let q = rotate_y(&map, std::f32::consts::FRAC_PI_2);
         // A quarter turn about +Y moves every texel by W/4 columns, rows unchanged.

@@ -11,6 +11,7 @@
 //! ```
 
 use crate::color::ToneMap;
+use crate::envmap::Interpolation;
 use crate::systems::{clustering::ClustererConfig, sampling::SamplerConfig, shading::ShadingConfig};
 use serde::{Deserialize, Serialize};
 
@@ -159,11 +160,19 @@ pub enum EnvironmentConfig {
         start: u32,
         /// Last file number (inclusive).
         end: u32,
+        /// How texels are interpolated, for the background, the lights and the reference
+        /// alike (`Nearest` or `Bilinear`).
+        #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
+        interpolation: Interpolation,
     },
     /// One static map: a single frame.
     Static {
         /// An `.exr` or `.hdr` file, relative to the scene file.
         path: String,
+        /// How texels are interpolated, for the background, the lights and the reference
+        /// alike (`Nearest` or `Bilinear`).
+        #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
+        interpolation: Interpolation,
     },
     /// A static map rotated about +Y: frame t is turned by `turns · 360° · t / frames`.
     Rotating {
@@ -174,6 +183,10 @@ pub enum EnvironmentConfig {
         /// Whole turns over the sequence.
         #[serde(default = "one")]
         turns: f32,
+        /// How texels are interpolated, for the background, the lights and the reference
+        /// alike (`Nearest` or `Bilinear`).
+        #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
+        interpolation: Interpolation,
     },
     /// Preetham's analytic sky with a sun disc moving along `sun_path`.
     SunSky {
@@ -201,6 +214,10 @@ pub enum EnvironmentConfig {
         /// Ground radiance below the horizon, as a fraction of the zenith's.
         #[serde(default = "ground_albedo")]
         ground_albedo: f32,
+        /// How texels are interpolated, for the background, the lights and the reference
+        /// alike (`Nearest` or `Bilinear`).
+        #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
+        interpolation: Interpolation,
     },
     /// A constant environment (the white furnace), one frame unless `frames` says otherwise.
     Constant {
@@ -215,6 +232,10 @@ pub enum EnvironmentConfig {
         /// Number of frames.
         #[serde(default = "one_u32")]
         frames: u32,
+        /// How texels are interpolated, for the background, the lights and the reference
+        /// alike (`Nearest` or `Bilinear`).
+        #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
+        interpolation: Interpolation,
     },
 }
 
@@ -241,6 +262,17 @@ fn one_u32() -> u32 {
 }
 
 impl EnvironmentConfig {
+    /// How the source's texels are interpolated.
+    pub fn interpolation(&self) -> Interpolation {
+        match self {
+            EnvironmentConfig::Sequence { interpolation, .. }
+            | EnvironmentConfig::Static { interpolation, .. }
+            | EnvironmentConfig::Rotating { interpolation, .. }
+            | EnvironmentConfig::SunSky { interpolation, .. }
+            | EnvironmentConfig::Constant { interpolation, .. } => *interpolation,
+        }
+    }
+
     /// Number of frames in the VEM.
     pub fn frame_count(&self) -> u32 {
         match self {

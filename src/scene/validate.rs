@@ -176,7 +176,7 @@ fn geometry(field: &str, g: &GeometryConfig) -> Result<(), Invalid> {
 fn environment(e: &EnvironmentConfig) -> Result<(), Invalid> {
     const F: &str = "environment";
     match e {
-        EnvironmentConfig::Sequence { pattern, start, end } => {
+        EnvironmentConfig::Sequence { pattern, start, end, .. } => {
             if !pattern.contains('#') {
                 return fail(format!("{F}.pattern"), format!("`{pattern}` has no run of `#` for the frame number"));
             }
@@ -185,7 +185,7 @@ fn environment(e: &EnvironmentConfig) -> Result<(), Invalid> {
             }
             count(&format!("{F}.end"), (end - start) as u64 + 1, 1, 1_000_000)
         }
-        EnvironmentConfig::Static { path } => {
+        EnvironmentConfig::Static { path, .. } => {
             if path.is_empty() {
                 return fail(format!("{F}.path"), "must not be empty");
             }
@@ -195,7 +195,9 @@ fn environment(e: &EnvironmentConfig) -> Result<(), Invalid> {
             count(&format!("{F}.frames"), *frames as u64, 1, 1_000_000)?;
             finite(&format!("{F}.turns"), *turns)
         }
-        EnvironmentConfig::SunSky { width, height, frames, sun_path, turbidity, sun_diameter, sun_to_sky, scale, ground_albedo } => {
+        EnvironmentConfig::SunSky {
+            width, height, frames, sun_path, turbidity, sun_diameter, sun_to_sky, scale, ground_albedo, ..
+        } => {
             count(&format!("{F}.width"), *width as u64, 1, MAX_SIDE as u64)?;
             count(&format!("{F}.height"), *height as u64, 1, MAX_SIDE as u64)?;
             count(&format!("{F}.frames"), *frames as u64, 1, 1_000_000)?;
@@ -219,7 +221,7 @@ fn environment(e: &EnvironmentConfig) -> Result<(), Invalid> {
             positive(&format!("{F}.scale"), *scale)?;
             non_negative(&format!("{F}.ground_albedo"), *ground_albedo)
         }
-        EnvironmentConfig::Constant { radiance, width, height, frames } => {
+        EnvironmentConfig::Constant { radiance, width, height, frames, .. } => {
             finite3(&format!("{F}.radiance"), *radiance)?;
             if radiance.iter().any(|x| *x < 0.0) {
                 return fail(format!("{F}.radiance"), "must be ≥ 0");

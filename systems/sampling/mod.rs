@@ -21,8 +21,10 @@
 //!   texel, but never reuses one), so ids are unique over the sequence and tell the frame;
 //! - weights are finite and > 0, and their sum over a frame is an unbiased estimate of the
 //!   frame's power `∫ L(ω) dω` (RGB × sr);
-//! - directions follow [`SamplerConfig::texel_probabilities`] where it gives one
-//!   (chi-square tested);
+//! - directions follow [`SamplerConfig::bin_probabilities`] where it gives them: the
+//!   probability of each cell of the map's [`EnvMap::cells`] (its texels, or for a
+//!   `Bilinear` map the cells between texel centres), chi-square tested with directions
+//!   binned by [`BinProbabilities::bin_of`];
 //! - the samples depend only on the scene and seed, not on the thread count.
 
 mod importance;
@@ -35,7 +37,7 @@ pub use xi::{xi_points, XiPattern};
 
 use crate::color::luminance;
 use crate::components::{EnvFrame, Sample};
-use crate::envmap::{texel_solid_angle, Distribution2D, EnvMap};
+use crate::envmap::{CellGrid, Distribution2D, EnvMap};
 use crate::resources::Resources;
 use crate::scene::validate::{count, Invalid};
 use crate::schedule::System;
@@ -52,6 +54,24 @@ pub enum SamplerConfig {
     Importance(Draw),
     /// Directions uniform over the sphere, `p = 1/4π`: a baseline that ignores the map.
     Uniform(Draw),
+}
+
+/// The bins a sampler's directions are counted in, with the probability of each: what the
+/// contract's chi-square test compares drawn directions against.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BinProbabilities {
+    /// The bins: the cells of the map ([`EnvMap::cells`]).
+    pub cells: CellGrid,
+    /// Probability of cell `(i, j)` at `j · columns + i`; they sum to 1.
+    pub probabilities: Vec<f64>,
+}
+
+impl BinProbabilities {
+    /// The bin (index into `probabilities`) a unit direction falls in.
+    pub fn bin_of(&self, d: glam::Vec3) -> usize {
+        let (i, j) = self.cells.cell_of(d);
+        j * self.cells.columns + i
+    }
 }
 
 /// How many points a sampler draws per frame and how (the parameters of every sampler).
@@ -101,25 +121,35 @@ impl SamplerConfig {
         Ok(())
     }
 
-    /// The probability of each texel (row-major, summing to 1) that a drawn sample's
-    /// direction falls in it, for samplers with a closed-form density; `None` otherwise (and
-    /// for a black map).
-    pub fn texel_probabilities(&self, map: &EnvMap) -> Option<Vec<f64>> {
-        let (w, h) = (map.width, map.height);
-        match self {
+    /// The probability that a drawn sample's direction falls in each cell of the map's
+    /// [`EnvMap::cells`] (the texels, or the cells between texel centres of a `Bilinear`
+    /// map: the bins inside which the density is smooth), for samplers with a closed-form
+    /// density; `None` otherwise (and for a black map).
+    pub fn bin_probabilities(&self, map: &EnvMap) -> Option<BinProbabilities> {
+        let cells = map.cells();
+        let c = cells.columns;
+        let probabilities: Vec<f64> = match self {
             SamplerConfig::Importance(_) => {
                 let dist = Distribution2D::new(map);
-                (!dist.is_black()).then(|| (0..w * h).map(|k| dist.texel_probability(k % w, k / w)).collect())
+                if dist.is_black() {
+                    return None;
+                }
+                (0..cells.len()).map(|k| dist.cell_probability(k % c, k / c)).collect()
             }
             SamplerConfig::Uniform(_) => {
-                // Uniform in solid angle over the texels that carry light (the others' samples
-                // are skipped).
-                let p: Vec<f64> =
-                    (0..w * h).map(|k| if luminance(map.texels[k]) > 0.0 { texel_solid_angle(k / w, w, h) } else { 0.0 }).collect();
+                // Uniform in solid angle over the cells that carry light (the others' samples
+                // are skipped); inside a bilinear cell the radiance is > 0 wherever one of its
+                // corners is.
+                let lit = |i: usize, j: usize| map.cell_texels(i, j).iter().any(|&(a, b)| luminance(map.texel(a, b)) > 0.0);
+                let p: Vec<f64> = (0..cells.len()).map(|k| if lit(k % c, k / c) { cells.solid_angle(k / c) } else { 0.0 }).collect();
                 let sum: f64 = p.iter().sum();
-                (sum > 0.0).then(|| p.iter().map(|x| x / sum).collect())
+                if !(sum > 0.0) {
+                    return None;
+                }
+                p.iter().map(|x| x / sum).collect()
             }
-        }
+        };
+        Some(BinProbabilities { cells, probabilities })
     }
 
     /// One small configuration of every variant (and of its options worth testing): the
