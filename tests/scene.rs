@@ -83,6 +83,29 @@ fn out_of_range_values_name_the_field() {
 }
 
 #[test]
+fn environment_interpolation_and_rotation_validate_and_keep_cache_keys() {
+    let constant = "Constant(radiance: (1.0, 1.0, 1.0))";
+    let with = |extra: &str| TINY.replace(constant, &format!("Constant(radiance: (1.0, 1.0, 1.0), {extra})"));
+    for bad in ["rotation_y: NaN", "rotation_y: inf", "rotation_y: -inf"] {
+        let e = parse_err(&with(bad));
+        assert!(e.contains("field `environment.rotation_y`") && e.contains("finite"), "{bad}: {e}");
+    }
+    let e = parse_err(&with("interpolation: Bilinaer"));
+    assert!(e.contains("Bilinaer") && e.contains("Bilinear") && e.contains("Nearest"), "{e}");
+    let parse = |t: &str| Scene::parse(t, Path::new("scene.ron"), Assets::Dir(".".into())).unwrap_or_else(|e| panic!("{e}"));
+    let s = parse(&with("interpolation: Bilinear, rotation_y: -30.0"));
+    assert_eq!(s.environment.interpolation(), dibl_ecs::envmap::Interpolation::Bilinear);
+    assert_eq!(s.environment.rotation_y(), -30.0);
+    // Defaults are not written: the reference cache key (the environment serialised) of a
+    // scene that does not set them, or sets them to their defaults, is what it was.
+    let json = |s: &Scene| serde_json::to_string(&s.environment).unwrap();
+    let plain = json(&parse(TINY));
+    assert!(!plain.contains("interpolation") && !plain.contains("rotation_y"), "{plain}");
+    assert_eq!(json(&parse(&with("interpolation: Nearest, rotation_y: 0.0"))), plain);
+    assert_ne!(json(&s), plain);
+}
+
+#[test]
 fn missing_obj_and_exr_name_the_path() {
     let dir = temp_dir("missing");
     let obj = TINY.replace("Sphere(center: (0.0, 1.0, 0.0), radius: 1.0, albedo: (0.5, 0.5, 0.5))", r#"Obj(path: "nowhere/model.obj")"#);

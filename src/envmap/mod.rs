@@ -21,6 +21,7 @@
 pub mod bilinear;
 pub mod distribution;
 pub mod io;
+pub mod rotate;
 pub mod sky;
 pub mod source;
 

@@ -2,11 +2,12 @@
 //! a rotating map, the procedural sun-and-sky, or a constant.
 
 use super::io::decode_env;
+use super::rotate::shift_columns;
 use super::sky::{render_sky, SkyParams};
-use super::{dir_to_uv, texel_center_dir, texel_of, EnvMap};
+use super::EnvMap;
 use crate::scene::{Assets, EnvironmentConfig, InputConfig, InvalidTexels};
 use crate::{Error, Result};
-use glam::{Mat3, Vec3};
+use glam::Vec3;
 use rayon::prelude::*;
 
 /// The file name of frame number `n` in a `#`-pattern: the first run of `#` becomes `n`
@@ -41,24 +42,37 @@ pub fn sky_params(cfg: &EnvironmentConfig, t: u32) -> Option<SkyParams> {
 /// A loaded frame and how many of its texels the `Zero` policy replaced.
 pub type Loaded = (EnvMap, u64);
 
-/// Load frame `t` of the VEM, carrying the source's interpolation. Files are checked for
-/// negative, NaN and infinite texels under `input`'s policy, and refused past
-/// `input.max_texels`.
+/// Load frame `t` of the VEM, turned by its [`frame_shift`] and carrying the source's
+/// interpolation. Files are checked for negative, NaN and infinite texels under `input`'s
+/// policy, and refused past `input.max_texels`.
 pub fn load_frame(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets, t: u32) -> Result<Loaded> {
-    let (mut map, changed) = load_source(cfg, input, assets, t)?;
+    let (mut map, changed) = load_unturned(cfg, input, assets, t)?;
     map.interpolation = cfg.interpolation();
+    let shift = frame_shift(cfg, t, map.width);
+    // No resample at all without a turn: the texels stay bit-identical.
+    if shift != 0.0 {
+        map = shift_columns(&map, shift);
+    }
     Ok((map, changed))
 }
 
-fn load_source(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets, t: u32) -> Result<Loaded> {
+/// The turn of frame `t` about +Y as a shift in texel columns of a map `width` wide (see
+/// [`super::rotate`]): `rotation_y · W / 360`, plus `turns · t · W / frames` for `Rotating`.
+/// Products of whole numbers first, one division last, so whole-texel steps come out whole.
+pub fn frame_shift(cfg: &EnvironmentConfig, t: u32, width: usize) -> f64 {
+    let w = width as f64;
+    let fixed = cfg.rotation_y() as f64 * w / 360.0;
+    match cfg {
+        EnvironmentConfig::Rotating { frames, turns, .. } => *turns as f64 * t as f64 * w / *frames as f64 + fixed,
+        _ => fixed,
+    }
+}
+
+/// Frame `t` as the source makes it, before any turn.
+fn load_unturned(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets, t: u32) -> Result<Loaded> {
     match cfg {
         EnvironmentConfig::Sequence { pattern, start, .. } => read_checked(assets, &pattern_path(pattern, start + t), input),
-        EnvironmentConfig::Static { path, .. } => read_checked(assets, path, input),
-        EnvironmentConfig::Rotating { path, frames, turns, .. } => {
-            let (map, changed) = read_checked(assets, path, input)?;
-            let angle = turns * std::f32::consts::TAU * t as f32 / *frames as f32;
-            Ok((rotate_y(&map, angle), changed))
-        }
+        EnvironmentConfig::Static { path, .. } | EnvironmentConfig::Rotating { path, .. } => read_checked(assets, path, input),
         EnvironmentConfig::SunSky { width, height, .. } => {
             let p = sky_params(cfg, t).expect("SunSky has sky params");
             let (w, h) = (*width as usize, *height as usize);
@@ -128,21 +142,6 @@ fn read_checked(assets: &Assets, rel: &str, input: &InputConfig) -> Result<Loade
     }
 }
 
-/// The map turned by `angle` radians about +Y: texel centres look up the source along the
-/// inversely rotated direction (nearest texel).
-pub fn rotate_y(map: &EnvMap, angle: f32) -> EnvMap {
-    let inv = Mat3::from_rotation_y(-angle);
-    let (w, h) = (map.width, map.height);
-    let texels = (0..w * h)
-        .map(|k| {
-            let d = inv * texel_center_dir(k % w, k / w, w, h);
-            let (i, j) = texel_of(dir_to_uv(d), w, h);
-            map.texel(i, j)
-        })
-        .collect();
-    EnvMap { width: w, height: h, texels, interpolation: map.interpolation }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -154,16 +153,88 @@ mod tests {
     }
 
     #[test]
-    fn full_turn_is_identity_and_quarter_turn_shifts_columns() {
-        let w = 8;
-        let map = EnvMap::new(w, 4, (0..32).map(|k| Vec3::splat(k as f32)).collect());
-        assert_eq!(rotate_y(&map, std::f32::consts::TAU), map);
-        let q = rotate_y(&map, std::f32::consts::FRAC_PI_2);
-        // A quarter turn about +Y moves every texel by W/4 columns, rows unchanged.
-        for j in 0..4 {
-            let row: Vec<f32> = (0..w).map(|i| q.texel(i, j).x).collect();
-            let src: Vec<f32> = (0..w).map(|i| map.texel(i, j).x).collect();
-            assert!((0..w).any(|s| (0..w).all(|i| row[i] == src[(i + s) % w])), "row {j} is not a column shift");
+    fn rotating_shifts_are_whole_for_whole_texel_steps() {
+        let rot = |turns: f32, frames: u32, rotation_y: f32| EnvironmentConfig::Rotating {
+            path: String::new(),
+            frames,
+            turns,
+            interpolation: Default::default(),
+            rotation_y,
+        };
+        // 1/3 of a turn of a 48-wide map is 16 texels exactly (not 1/3 · 48 = 15.999…).
+        assert_eq!(frame_shift(&rot(1.0, 3, 0.0), 1, 48), 16.0);
+        assert_eq!(frame_shift(&rot(0.5, 4, 90.0), 3, 64), 24.0 + 16.0);
+        assert_eq!(frame_shift(&rot(1.0, 8, 0.0), 0, 64), 0.0);
+        let stat = EnvironmentConfig::Static { path: String::new(), interpolation: Default::default(), rotation_y: -45.0 };
+        assert_eq!(frame_shift(&stat, 7, 16), -2.0);
+    }
+
+    /// Parse an environment source as a scene file writes it.
+    fn env(text: &str) -> EnvironmentConfig {
+        crate::scene::parse_ron(text).unwrap_or_else(|e| panic!("{text}: {e}"))
+    }
+
+    fn load(cfg: &EnvironmentConfig, assets: &Assets, t: u32) -> EnvMap {
+        load_frame(cfg, &InputConfig::default(), assets, t).unwrap_or_else(|e| panic!("{e}")).0
+    }
+
+    #[test]
+    fn every_source_takes_its_interpolation_and_static_turn() {
+        let dir = std::env::temp_dir().join(format!("dibl-source-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (w, h) = (16, 4);
+        let texels: Vec<Vec3> = (0..w * h).map(|k| Vec3::new(k as f32, 1.0 + (k % w) as f32, 0.5)).collect();
+        for name in ["m.exr", "f_0.exr"] {
+            crate::envmap::io::write_exr(&dir.join(name), w, h, &texels).unwrap();
+        }
+        let assets = Assets::Dir(dir.clone());
+        let sky = "width: 32, height: 16, frames: 2, sun_path: [(30.0, 40.0)]";
+        for source in [
+            r#"Sequence(pattern: "f_#.exr", start: 0, end: 0"#.to_string(),
+            r#"Static(path: "m.exr""#.to_string(),
+            r#"Rotating(path: "m.exr", frames: 4, turns: 0.0"#.to_string(),
+            format!("SunSky({sky}"),
+            "Constant(radiance: (0.5, 1.0, 2.0), width: 8, height: 4".to_string(),
+        ] {
+            let plain = load(&env(&format!("{source})")), &assets, 0);
+            assert_eq!(plain.interpolation, crate::envmap::Interpolation::Nearest);
+            let cfg = env(&format!("{source}, interpolation: Bilinear, rotation_y: 67.5)"));
+            let turned = load(&cfg, &assets, 0);
+            assert_eq!(turned.interpolation, crate::envmap::Interpolation::Bilinear, "{source}");
+            // The same row-interpolated turn as `rotate_y_degrees`, for every source.
+            let want = crate::envmap::rotate::rotate_y_degrees(&plain, 67.5);
+            assert_eq!(turned.texels, want.texels, "{source}");
+            assert_ne!(cfg.rotation_y(), 0.0);
+            // rotation_y = 0 leaves the texels as loaded, bit for bit.
+            let zero = load(&env(&format!("{source}, rotation_y: 0.0)")), &assets, 0);
+            assert_eq!(zero.texels, plain.texels, "{source}");
+        }
+        // Rotating adds the static turn to its own: frame 1 of 4 at one turn is 90°, + 22.5°
+        // = 5 texels of 16, copied exactly.
+        let cfg = env(r#"Rotating(path: "m.exr", frames: 4, turns: 1.0, rotation_y: 22.5)"#);
+        let f1 = load(&cfg, &assets, 1);
+        for k in 0..w * h {
+            assert_eq!(f1.texels[k].to_array().map(f32::to_bits), texels[(k / w) * w + (k % w + 5) % w].to_array().map(f32::to_bits));
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_turned_sky_shows_its_sun_at_the_turned_direction() {
+        // rotation_y = a: what the sky shows along d0 is seen along R_y(a)·d0 (right-handed).
+        let sky = "width: 64, height: 32, frames: 1, sun_path: [(30.0, 40.0)], sun_diameter: 3.0";
+        let brightest = |m: &EnvMap| {
+            let k = (0..m.texels.len()).max_by(|&a, &b| m.texels[a].x.total_cmp(&m.texels[b].x)).unwrap();
+            crate::envmap::texel_center_dir(k % m.width, k / m.width, m.width, m.height)
+        };
+        let cfg = env(&format!("SunSky({sky})"));
+        let sun = crate::envmap::sky::sun_direction(&sky_params(&cfg, 0).unwrap());
+        let plain = load(&cfg, &Assets::Embedded, 0);
+        assert!(brightest(&plain).angle_between(sun) < 0.1);
+        for a in [90.0f32, -33.75, 180.0] {
+            let turned = load(&env(&format!("SunSky({sky}, rotation_y: {a})")), &Assets::Embedded, 0);
+            let want = glam::Mat3::from_rotation_y(a.to_radians()) * sun;
+            assert!(brightest(&turned).angle_between(want) < 0.1, "{a}°: sun at {} not {want}", brightest(&turned));
         }
     }
 }

@@ -164,6 +164,10 @@ pub enum EnvironmentConfig {
         /// alike (`Nearest` or `Bilinear`).
         #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
         interpolation: Interpolation,
+        /// A static turn about +Y, degrees, right-handed (what the map shows along `d0` is
+        /// seen along `R_y(rotation_y)·d0`), applied to every frame.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        rotation_y: f32,
     },
     /// One static map: a single frame.
     Static {
@@ -173,8 +177,13 @@ pub enum EnvironmentConfig {
         /// alike (`Nearest` or `Bilinear`).
         #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
         interpolation: Interpolation,
+        /// A static turn about +Y, degrees, right-handed (what the map shows along `d0` is
+        /// seen along `R_y(rotation_y)·d0`), applied to every frame.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        rotation_y: f32,
     },
-    /// A static map rotated about +Y: frame t is turned by `turns · 360° · t / frames`.
+    /// A static map rotated about +Y: frame t is turned by `turns · 360° · t / frames` (plus
+    /// `rotation_y`), resampled linearly along rows (exact for whole-texel steps).
     Rotating {
         /// An `.exr` or `.hdr` file.
         path: String,
@@ -187,6 +196,10 @@ pub enum EnvironmentConfig {
         /// alike (`Nearest` or `Bilinear`).
         #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
         interpolation: Interpolation,
+        /// A static turn about +Y, degrees, right-handed (what the map shows along `d0` is
+        /// seen along `R_y(rotation_y)·d0`), applied to every frame.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        rotation_y: f32,
     },
     /// Preetham's analytic sky with a sun disc moving along `sun_path`.
     SunSky {
@@ -218,6 +231,10 @@ pub enum EnvironmentConfig {
         /// alike (`Nearest` or `Bilinear`).
         #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
         interpolation: Interpolation,
+        /// A static turn about +Y, degrees, right-handed (what the map shows along `d0` is
+        /// seen along `R_y(rotation_y)·d0`), applied to every frame.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        rotation_y: f32,
     },
     /// A constant environment (the white furnace), one frame unless `frames` says otherwise.
     Constant {
@@ -236,9 +253,16 @@ pub enum EnvironmentConfig {
         /// alike (`Nearest` or `Bilinear`).
         #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
         interpolation: Interpolation,
+        /// A static turn about +Y, degrees, right-handed (what the map shows along `d0` is
+        /// seen along `R_y(rotation_y)·d0`), applied to every frame.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        rotation_y: f32,
     },
 }
 
+fn is_zero(x: &f32) -> bool {
+    *x == 0.0
+}
 fn turbidity() -> f32 {
     3.0
 }
@@ -270,6 +294,17 @@ impl EnvironmentConfig {
             | EnvironmentConfig::Rotating { interpolation, .. }
             | EnvironmentConfig::SunSky { interpolation, .. }
             | EnvironmentConfig::Constant { interpolation, .. } => *interpolation,
+        }
+    }
+
+    /// The source's static turn about +Y, degrees.
+    pub fn rotation_y(&self) -> f32 {
+        match self {
+            EnvironmentConfig::Sequence { rotation_y, .. }
+            | EnvironmentConfig::Static { rotation_y, .. }
+            | EnvironmentConfig::Rotating { rotation_y, .. }
+            | EnvironmentConfig::SunSky { rotation_y, .. }
+            | EnvironmentConfig::Constant { rotation_y, .. } => *rotation_y,
         }
     }
 

@@ -175,6 +175,8 @@ fn geometry(field: &str, g: &GeometryConfig) -> Result<(), Invalid> {
 
 fn environment(e: &EnvironmentConfig) -> Result<(), Invalid> {
     const F: &str = "environment";
+    // Every source has it; a NaN or infinite turn would resample the map into NaN texels.
+    finite(&format!("{F}.rotation_y"), e.rotation_y())?;
     match e {
         EnvironmentConfig::Sequence { pattern, start, end, .. } => {
             if !pattern.contains('#') {
