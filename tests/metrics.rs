@@ -54,8 +54,15 @@ fn intensities_are_exposed_luminance_and_display_luminance() {
     assert!((disp[1] - 0.2126).abs() < 1e-4, "a saturated red pixel has the display luminance of red");
 }
 
+const SUN_SKY: &str = "SunSky(width: 64, height: 32, frames: 2, sun_path: [(60.0, 35.0)], sun_to_sky: 1000.0)";
+
 /// A `width`² sphere on a plane under a sun-and-sky: the G-buffer, BVH and frame 0.
 fn setup(width: u32, name: &str) -> (Resources, EnvMap, Distribution2D) {
+    setup_in(width, name, SUN_SKY)
+}
+
+/// [`setup`] under the environment source `environment`.
+fn setup_in(width: u32, name: &str, environment: &str) -> (Resources, EnvMap, Distribution2D) {
     let text = format!(
         r#"Scene(name: "conv",
         camera: (eye: (0.0, 2.0, 6.0), target: (0.0, 0.6, 0.0), fov_y: 36.0, width: {width}, height: {width}),
@@ -63,7 +70,7 @@ fn setup(width: u32, name: &str) -> (Resources, EnvMap, Distribution2D) {
             Plane(center: (0.0, 0.0, 0.0), normal: (0.0, 1.0, 0.0), size: 20.0, albedo: (0.5, 0.5, 0.5)),
             Sphere(center: (0.0, 1.0, 0.0), radius: 1.0, albedo: (0.7, 0.6, 0.5), segments: 24),
         ],
-        environment: SunSky(width: 64, height: 32, frames: 2, sun_path: [(60.0, 35.0)], sun_to_sky: 1000.0),
+        environment: {environment},
         schedule: (sampler: Importance(samples: 1), clusterer: PerFrame))"#
     );
     let dir = temp_dir(&format!("metrics-{name}"));
@@ -132,6 +139,28 @@ fn mis_and_light_sampling_agree_and_threads_do_not_matter() {
     assert!(worst < 4.0, "largest |z| between MIS and light sampling: {worst}");
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| reference(&res, &env, &dist, 64, true, 3));
     assert_eq!(one, reference(&res, &env, &dist, 64, true, 3), "the image depends on the thread count");
+}
+
+#[test]
+fn a_bilinear_turned_map_agrees_under_mis_and_light_sampling() {
+    // Light sampling weighs `sample_radiance / pdf` of drawn directions; MIS adds cosine
+    // directions weighed by `lookup(d)` and `pdf(d)`. They agree only if lookup, the
+    // sample's radiance and the pdf describe one bilinear function and its density.
+    let sky = SUN_SKY.replace("sun_to_sky: 1000.0", "sun_to_sky: 1000.0, interpolation: Bilinear, rotation_y: 17.0");
+    let (res, env, dist) = setup_in(12, "mis-bilinear", &sky);
+    assert_eq!(env.interpolation, dibl_ecs::envmap::Interpolation::Bilinear);
+    assert!(matches!(dist, Distribution2D::Bilinear(_)));
+    let plain = reference(&res, &env, &dist, 4096, false, 4);
+    let mis = reference(&res, &env, &dist, 4096, true, 5);
+    let (a, b) = (lum(&plain.mean), lum(&mis.mean));
+    let mut worst = 0.0f64;
+    for i in 0..a.len() {
+        let s = ((plain.stderr[i] as f64).powi(2) + (mis.stderr[i] as f64).powi(2)).sqrt();
+        if s > 0.0 {
+            worst = worst.max((a[i] - b[i]).abs() as f64 / s);
+        }
+    }
+    assert!(worst < 4.0, "largest |z| between MIS and light sampling on a bilinear map: {worst}");
 }
 
 #[test]

@@ -6,8 +6,10 @@
 //! sampler: Importance(samples: 1024, xi: Stratified, same_every_frame: false),
 //! ```
 //!
-//! Each frame's distribution is `p(u,v) ∝ luminance · sin θ` with f64 CDFs; a sample in
-//! direction ω gets the weight `c = L(ω,t) / (N · p(ω,t))` (paper Eq. 2). An all-black frame
+//! Each frame's distribution is `p(u,v) ∝ luminance · sin θ` with f64 CDFs, piecewise
+//! constant or bilinear as the frame's interpolation is ([`Distribution2D::new`]); a sample
+//! in direction ω gets the weight `c = L(ω,t) / (N · p(ω,t))` (paper Eq. 2), `L` the map's
+//! own radiance at the drawn point ([`EnvMap::sample_radiance`]). An all-black frame
 //! yields no samples. The random stream of sample k of frame t is keyed by
 //! (seed, t, k) — or (seed, 0, k) with `same_every_frame` — so results do not depend on
 //! thread count or order.
