@@ -139,10 +139,25 @@ pub struct CompareReport {
     pub definitions: Vec<String>,
     /// Ground truth and its own noise.
     pub reference: ReferenceSummary,
+    /// Per intensity (lin, disp): the reference's own RMSE noise against the lowest mean
+    /// RMSE of any method, `None` without a noise estimate or methods. A ratio well below 1
+    /// (≤ ¼) means the methods' RMSEs are resolved; near 1 they measure the reference.
+    pub noise_to_best: [Option<NoiseToBest>; 2],
     /// One entry per method, in run order.
     pub variants: Vec<VariantSummary>,
     /// Files written.
     pub files: Vec<PathBuf>,
+}
+
+/// The reference's own RMSE noise over the best method's RMSE, for one intensity.
+#[derive(Clone, Debug, Serialize)]
+pub struct NoiseToBest {
+    /// The method with the lowest mean RMSE.
+    pub variant: String,
+    /// Its mean RMSE.
+    pub best_rmse: f64,
+    /// The reference's RMSE noise ÷ `best_rmse`.
+    pub ratio: f64,
 }
 
 /// The reference: how it was made, what it cost, how noisy it is.
@@ -421,6 +436,15 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
         let e: Vec<f64> = v.runs.iter().map(|r| r.e[1]).collect();
         v.e_disp_ratio = base_e.as_ref().map_or(Interval::of(&[]), |b| Interval::ratio(&e, b));
     }
+    let noise_to_best = [0, 1].map(|k| {
+        let noise = reference.noise_rmse[k];
+        let best = variants.iter().filter(|v| v.rmse[k].mean.is_finite()).min_by(|a, b| a.rmse[k].mean.total_cmp(&b.rmse[k].mean))?;
+        (noise.is_finite() && best.rmse[k].mean > 0.0).then(|| NoiseToBest {
+            variant: best.name.clone(),
+            best_rmse: best.rmse[k].mean,
+            ratio: noise / best.rmse[k].mean,
+        })
+    });
     let mut report = CompareReport {
         scene: scene.path.display().to_string(),
         name: scene.name().to_string(),
@@ -434,6 +458,7 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
         seeds: opts.seeds,
         definitions: report::definitions(opts.seeds),
         reference,
+        noise_to_best,
         variants,
         files: Vec::new(),
     };

@@ -33,6 +33,7 @@ pub mod compare;
 pub mod components;
 pub mod envmap;
 pub mod error;
+pub mod export;
 pub mod geometry;
 pub mod io;
 pub mod resources;

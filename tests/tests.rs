@@ -10,6 +10,7 @@ mod clustering;
 mod compare;
 mod contracts;
 mod metrics;
+mod mitsuba;
 mod play;
 mod sampling;
 mod scene;

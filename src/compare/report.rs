@@ -176,6 +176,19 @@ pub fn summary(r: &CompareReport) -> String {
             f(r.reference.noise_e[1])
         );
         let _ = writeln!(s, "A method's RMSE or E is resolved only where it is well above the reference's own noise (last row); otherwise raise the reference's spp.\n");
+        for (k, name) in ["lin", "disp"].iter().enumerate() {
+            if let Some(b) = &r.noise_to_best[k] {
+                let _ = writeln!(
+                    s,
+                    "- Reference's RMSE noise ÷ the best method's RMSE ({name}): {} (best: `{}`, RMSE {}){}",
+                    f(b.ratio),
+                    b.variant,
+                    f(b.best_rmse),
+                    if b.ratio <= 0.25 { "" } else { " — above ¼: the best methods' RMSEs are partly the reference's noise" }
+                );
+            }
+        }
+        let _ = writeln!(s);
     } else {
         let _ = writeln!(s, "\nThe external reference's own noise is unknown: how much of a method's RMSE or E is the reference's cannot be told from these frames.\n");
     }

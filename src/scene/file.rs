@@ -11,6 +11,7 @@
 //! ```
 
 use crate::color::ToneMap;
+use crate::envmap::Interpolation;
 use crate::systems::{clustering::ClustererConfig, sampling::SamplerConfig, shading::ShadingConfig};
 use serde::{Deserialize, Serialize};
 
@@ -173,13 +174,30 @@ pub enum EnvironmentConfig {
         start: u32,
         /// Last file number (inclusive).
         end: u32,
+        /// How texels are interpolated, for the background, the lights and the reference
+        /// alike (`Nearest` or `Bilinear`).
+        #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
+        interpolation: Interpolation,
+        /// A static turn about +Y, degrees, right-handed (what the map shows along `d0` is
+        /// seen along `R_y(rotation_y)·d0`), applied to every frame.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        rotation_y: f32,
     },
     /// One static map: a single frame.
     Static {
         /// An `.exr` or `.hdr` file, relative to the scene file.
         path: String,
+        /// How texels are interpolated, for the background, the lights and the reference
+        /// alike (`Nearest` or `Bilinear`).
+        #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
+        interpolation: Interpolation,
+        /// A static turn about +Y, degrees, right-handed (what the map shows along `d0` is
+        /// seen along `R_y(rotation_y)·d0`), applied to every frame.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        rotation_y: f32,
     },
-    /// A static map rotated about +Y: frame t is turned by `turns · 360° · t / frames`.
+    /// A static map rotated about +Y: frame t is turned by `turns · 360° · t / frames` (plus
+    /// `rotation_y`), resampled linearly along rows (exact for whole-texel steps).
     Rotating {
         /// An `.exr` or `.hdr` file.
         path: String,
@@ -188,6 +206,14 @@ pub enum EnvironmentConfig {
         /// Whole turns over the sequence.
         #[serde(default = "one")]
         turns: f32,
+        /// How texels are interpolated, for the background, the lights and the reference
+        /// alike (`Nearest` or `Bilinear`).
+        #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
+        interpolation: Interpolation,
+        /// A static turn about +Y, degrees, right-handed (what the map shows along `d0` is
+        /// seen along `R_y(rotation_y)·d0`), applied to every frame.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        rotation_y: f32,
     },
     /// Preetham's analytic sky with a sun disc moving along `sun_path`.
     SunSky {
@@ -215,6 +241,14 @@ pub enum EnvironmentConfig {
         /// Ground radiance below the horizon, as a fraction of the zenith's.
         #[serde(default = "ground_albedo")]
         ground_albedo: f32,
+        /// How texels are interpolated, for the background, the lights and the reference
+        /// alike (`Nearest` or `Bilinear`).
+        #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
+        interpolation: Interpolation,
+        /// A static turn about +Y, degrees, right-handed (what the map shows along `d0` is
+        /// seen along `R_y(rotation_y)·d0`), applied to every frame.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        rotation_y: f32,
     },
     /// A constant environment (the white furnace), one frame unless `frames` says otherwise.
     Constant {
@@ -229,9 +263,20 @@ pub enum EnvironmentConfig {
         /// Number of frames.
         #[serde(default = "one_u32")]
         frames: u32,
+        /// How texels are interpolated, for the background, the lights and the reference
+        /// alike (`Nearest` or `Bilinear`).
+        #[serde(default, skip_serializing_if = "Interpolation::is_nearest")]
+        interpolation: Interpolation,
+        /// A static turn about +Y, degrees, right-handed (what the map shows along `d0` is
+        /// seen along `R_y(rotation_y)·d0`), applied to every frame.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        rotation_y: f32,
     },
 }
 
+fn is_zero(x: &f32) -> bool {
+    *x == 0.0
+}
 fn turbidity() -> f32 {
     3.0
 }
@@ -255,6 +300,28 @@ fn one_u32() -> u32 {
 }
 
 impl EnvironmentConfig {
+    /// How the source's texels are interpolated.
+    pub fn interpolation(&self) -> Interpolation {
+        match self {
+            EnvironmentConfig::Sequence { interpolation, .. }
+            | EnvironmentConfig::Static { interpolation, .. }
+            | EnvironmentConfig::Rotating { interpolation, .. }
+            | EnvironmentConfig::SunSky { interpolation, .. }
+            | EnvironmentConfig::Constant { interpolation, .. } => *interpolation,
+        }
+    }
+
+    /// The source's static turn about +Y, degrees.
+    pub fn rotation_y(&self) -> f32 {
+        match self {
+            EnvironmentConfig::Sequence { rotation_y, .. }
+            | EnvironmentConfig::Static { rotation_y, .. }
+            | EnvironmentConfig::Rotating { rotation_y, .. }
+            | EnvironmentConfig::SunSky { rotation_y, .. }
+            | EnvironmentConfig::Constant { rotation_y, .. } => *rotation_y,
+        }
+    }
+
     /// Number of frames in the VEM.
     pub fn frame_count(&self) -> u32 {
         match self {
