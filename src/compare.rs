@@ -2,7 +2,7 @@
 //! played on the same VEM and scored against ground truth, with cost, error, temporal
 //! inconsistency and brightness, as tables, plots and preview strips.
 //!
-//! **Ground truth** is the `shade_reference` estimator (per-pixel importance sampling of
+//! **Ground truth** is the `shade_reference` estimator (per-pixel Monte Carlo, MIS on Sobol sets, of
 //! each frame, `systems/shading/reference.rs`): the scene's [`Scene::reference`] schedule
 //! (the variant named `reference`, else `Reference(spp: 1024)` with the default schedule's
 //! seed; `--reference-spp` overrides its `spp`). It is played through the schedule like any

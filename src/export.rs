@@ -43,7 +43,8 @@ pub fn export_mitsuba(scene: &Scene, frame: u32, spp: u32, dir: &Path) -> Result
     let v = |a: [f32; 3]| format!("{:?}, {:?}, {:?}", a[0], a[1], a[2]);
     // `writeln!` into a String cannot fail.
     let _ = writeln!(xml, "<?xml version=\"1.0\" encoding=\"utf-8\"?>");
-    let _ = writeln!(xml, "<!-- dibl-ecs scene \"{}\", frame {frame} -->", scene.name);
+    // `--` may not appear inside an XML comment.
+    let _ = writeln!(xml, "<!-- dibl-ecs scene \"{}\", frame {frame} -->", scene.name.replace('-', "_"));
     let _ = writeln!(xml, "<scene version=\"3.0.0\">");
     let _ = writeln!(xml, "  <integrator type=\"direct\"/>");
     let _ = writeln!(xml, "  <sensor type=\"perspective\">");

@@ -80,6 +80,22 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Write one frame of a scene as a Mitsuba 3 scene (scene.xml, PLY meshes, the frame's
+    /// map as env.exr) for rendering with Mitsuba's `direct` integrator under the same
+    /// conditions: camera, two-sided Lambertian albedos, box filter, bilinear environment.
+    ExportMitsuba {
+        /// Scene file (RON); default the built-in scene.
+        scene: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Frame to export.
+        #[arg(long, default_value_t = 0)]
+        frame: u32,
+        /// Mitsuba's samples per pixel (its `multijitter` sampler).
+        #[arg(long, default_value_t = 1024)]
+        spp: u32,
+    },
     /// Write the scene's video environment map frames as EXR files.
     Vem {
         /// Scene file (RON); default the built-in scene.
@@ -178,6 +194,15 @@ fn run(cli: Cli) -> Result<()> {
             let r = dibl_ecs::compare::compare(&s, &opts)?;
             print!("{}", dibl_ecs::compare::summary(&r));
             println!("report: {}", r.out_dir.join("report.md").display());
+        }
+        Command::ExportMitsuba { scene, out, frame, spp } => {
+            let s = load(scene.as_deref(), &Overrides::default())?;
+            if frame >= s.frame_count {
+                anyhow::bail!("--frame {frame}: the scene has {} frames (0..{})", s.frame_count, s.frame_count);
+            }
+            let e = dibl_ecs::export::export_mitsuba(&s, frame, spp.max(1), &out)?;
+            println!("wrote {} ({} shapes, {} triangles)", e.xml.display(), e.shapes, e.triangles);
+            println!("render: python3 -c \"import mitsuba as mi; mi.set_variant('scalar_rgb'); mi.Bitmap(mi.render(mi.load_file('{}'))).write('frame.exr')\"", e.xml.display());
         }
         Command::Vem { scene, out } => {
             let s = load(scene.as_deref(), &Overrides::default())?;

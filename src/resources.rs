@@ -159,26 +159,35 @@ pub struct GBuffer {
 impl GBuffer {
     /// The image of a sample-grid buffer: each pixel the mean of its `s²` samples (a box
     /// filter), summed in a fixed order; with one sample per pixel, the buffer itself.
-    pub fn resolve(&self, grid: Vec<Vec3>) -> Vec<Vec3> {
-        let s = self.sub;
-        if s <= 1 {
-            return grid;
+    pub fn resolve(&self, grid: Vec<Vec3>) -> crate::Result<Vec<Vec3>> {
+        if self.sub <= 1 {
+            return Ok(grid);
         }
+        let mut out = Vec::new();
+        self.resolve_into(&grid, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`GBuffer::resolve`] into `out`, reusing its allocation (grown fallibly).
+    pub fn resolve_into(&self, grid: &[Vec3], out: &mut Vec<Vec3>) -> crate::Result<()> {
+        let s = self.sub.max(1);
         let (w, h) = (self.width / s, self.height / s);
+        if out.len() != w * h {
+            *out = crate::budget::try_vec(w * h, Vec3::ZERO, "the framebuffer")?;
+        }
         let inv = 1.0 / (s * s) as f32;
-        (0..w * h)
-            .map(|k| {
-                let (i, j) = (k % w, k / w);
-                let mut sum = Vec3::ZERO;
-                for b in 0..s {
-                    let row = (j * s + b) * self.width + i * s;
-                    for c in &grid[row..row + s] {
-                        sum += *c;
-                    }
+        for (k, px) in out.iter_mut().enumerate() {
+            let (i, j) = (k % w, k / w);
+            let mut sum = Vec3::ZERO;
+            for b in 0..s {
+                let row = (j * s + b) * self.width + i * s;
+                for c in &grid[row..row + s] {
+                    sum += *c;
                 }
-                sum * inv
-            })
-            .collect()
+            }
+            *px = sum * inv;
+        }
+        Ok(())
     }
 
     /// Per image pixel: true when any of its samples hit geometry (a surface pixel).

@@ -267,8 +267,17 @@ fn external_copy(report: &CompareReport, dir: &std::path::Path) -> String {
 
 #[test]
 fn external_reference_frames_score_as_the_rendered_reference() {
-    let dir = temp_dir("compare-external");
-    let scene = scene_in(TINY, &dir);
+    external_scores_as_rendered(TINY, "compare-external");
+    // With sub-pixel samples too: the surface pixels (brightness) are the image's, not the
+    // sample grid's.
+    let sub = TINY.replacen("height: ", "pixel_samples: 4, height: ", 1);
+    assert_ne!(sub, TINY);
+    external_scores_as_rendered(&sub, "compare-external-sub");
+}
+
+fn external_scores_as_rendered(text: &str, name: &str) {
+    let dir = temp_dir(name);
+    let scene = scene_in(text, &dir);
     let opts = CompareOptions {
         out: Some(dir.join("rendered")),
         cache: Some(dir.join("cache")),

@@ -165,8 +165,8 @@ fn a_noise_target_stops_when_reached_and_reports_where() {
 #[test]
 fn mis_and_light_sampling_agree_and_threads_do_not_matter() {
     let (res, env, dist) = setup(12, "mis");
-    let (a, sa) = over_seeds(&res, &env, &dist, independent(512), 8, 100);
-    let (b, sb) = over_seeds(&res, &env, &dist, Reference { spp: 512, ..Reference::default() }, 8, 200);
+    let (a, sa) = over_seeds(&res, &env, &dist, independent(512), 24, 100);
+    let (b, sb) = over_seeds(&res, &env, &dist, Reference { spp: 512, ..Reference::default() }, 24, 200);
     let mut worst = 0.0f64;
     for i in 0..a.len() {
         let s = (sa[i].powi(2) + sb[i].powi(2)).sqrt();
@@ -176,7 +176,7 @@ fn mis_and_light_sampling_agree_and_threads_do_not_matter() {
             assert_eq!(a[i], b[i], "pixel {i} without noise differs");
         }
     }
-    // 144 pixels, t with 14 dof: |t| < 5 has a false alarm rate well under 1 %.
+    // 144 pixels, t with 46 dof: |t| < 5 has a false alarm rate of about 0.1 %.
     assert!(worst < 5.0, "largest |t| between MIS and light sampling: {worst}");
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| reference(&res, &env, &dist, 64, true, 3));
     assert_eq!(one, reference(&res, &env, &dist, 64, true, 3), "the image depends on the thread count");
@@ -191,8 +191,8 @@ fn a_bilinear_turned_map_agrees_under_mis_and_light_sampling() {
     let (res, env, dist) = setup_in(12, "mis-bilinear", &sky);
     assert_eq!(env.interpolation, dibl_ecs::envmap::Interpolation::Bilinear);
     assert!(matches!(dist, Distribution2D::Bilinear(_)));
-    let (a, sa) = over_seeds(&res, &env, &dist, independent(512), 8, 40);
-    let (b, sb) = over_seeds(&res, &env, &dist, Reference { spp: 512, ..Reference::default() }, 8, 50);
+    let (a, sa) = over_seeds(&res, &env, &dist, independent(512), 24, 40);
+    let (b, sb) = over_seeds(&res, &env, &dist, Reference { spp: 512, ..Reference::default() }, 24, 100);
     let mut worst = 0.0f64;
     for i in 0..a.len() {
         let s = (sa[i].powi(2) + sb[i].powi(2)).sqrt();
@@ -200,7 +200,7 @@ fn a_bilinear_turned_map_agrees_under_mis_and_light_sampling() {
             worst = worst.max((a[i] - b[i]).abs() / s);
         }
     }
-    // 144 pixels, t with 14 dof: |t| < 5 has a false alarm rate well under 1 %.
+    // 144 pixels, t with 46 dof: |t| < 5 has a false alarm rate of about 0.1 %.
     assert!(worst < 5.0, "largest |t| between MIS and light sampling on a bilinear map: {worst}");
 }
 

@@ -4,8 +4,8 @@
 //! jittered sub-pixel samples) and must agree within their combined noise.
 //!
 //! Needs Python with the `mitsuba` package (`python3 -m pip install -r
-//! tests/requirements.txt`; `.ci/run` installs it into a virtual environment and points
-//! `DIBL_PYTHON` at it). Without it the test fails and says how to install it.
+//! tests/requirements.txt`; `tests/run.sh`, which CI runs, installs it into a virtual
+//! environment and points `DIBL_PYTHON` at it). Without it the test fails and says how to install it.
 
 use crate::common::{scene_in, temp_dir, world_for};
 use dibl_ecs::envmap::io::{decode_env, write_exr, DEFAULT_MAX_TEXELS};
@@ -89,7 +89,8 @@ fn mitsuba(text: &str, dir: &Path) -> (Vec<Vec3>, Vec<Vec3>) {
 /// that methods and reference differ by lighting only), so the coverage error of 16 jittered
 /// samples at a silhouette, or over the sky's gradient in a background pixel, is not in
 /// `D`; Mitsuba's two renders draw fresh positions. Edge pixels are tested separately, by
-/// the spread of their differences.
+/// the spread of their differences. (A shadow edge inside a face has the same kind of
+/// unseen error; it is why the mean z² is allowed somewhat above 1.)
 fn block_z(a: &(Vec<Vec3>, Vec<Vec3>), b: &(Vec<Vec3>, Vec<Vec3>), edge: &[bool], width: usize, scale: f32) -> Vec<f64> {
     let height = a.0.len() / width;
     let mut z = Vec::new();
@@ -159,7 +160,7 @@ fn check(name: &str, text: &str) {
 
 #[test]
 fn furnace_and_object_on_ground_agree_with_mitsuba() {
-    // A white furnace: a sphere (flat facets) in a constant environment.
+    // A white furnace: a box in a constant environment.
     check(
         "furnace",
         &format!(

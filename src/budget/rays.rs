@@ -163,7 +163,7 @@ pub fn estimate_rays(scene: &Scene) -> Result<RayEstimate> {
         return Ok(RayEstimate::known(
             rays,
             format!(
-                "{} samples per pixel over {hits} surface pixels; the share with n·ω > 0 from {} directions of the frames' pdfs",
+                "{} samples per primary sample (at most, with a noise target) over {hits} surface samples; the share with n·ω > 0 from {} directions of the frames' pdfs",
                 env + cos,
                 dirs.len()
             ),

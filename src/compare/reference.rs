@@ -7,7 +7,7 @@ use super::*;
 use crate::envmap::io::decode_env;
 use crate::envmap::source::pattern_path;
 use crate::io::write_bytes_atomic;
-use crate::resources::{PrimaryHit, ReferenceCache, Resources};
+use crate::resources::{ReferenceCache, Resources};
 use crate::scene::{EnvironmentConfig, GeometryConfig};
 use crate::schedule::System;
 use crate::systems::metrics::Look;
@@ -157,7 +157,7 @@ fn surface_mask(scene: &Scene) -> Result<Vec<bool>> {
         s.run(&mut world, &mut res)?;
     }
     let g = res.gbuffer.as_ref().ok_or_else(|| fail("the primary rays made no G-buffer"))?;
-    Ok(g.pixels.iter().map(|h| matches!(h, PrimaryHit::Hit { .. })).collect())
+    Ok(g.surface_pixels())
 }
 
 /// The text whose hash names a reference: everything that changes its pixels.

@@ -95,9 +95,11 @@ pub fn summary(r: &CompareReport) -> String {
         ReferenceSource::Rendered { params: p, pixel_filter, cache_dir, frames_rendered } => {
             let _ = writeln!(
                 s,
-                "Reference: per-pixel importance sampling, {} spp, mis {}, {} random numbers in every frame, seed {}; pixel filter: {}. It took {} s to render ({} shadow rays); {} of its {} frames were rendered in this run, the others read from the cache `{}`.\n",
+                "Reference: per-pixel Monte Carlo, {} spp{} (rounded up to whole sample sets; the spp each frame used is in `reference/run.json`), {}, {:?} points, {} sample sets in every frame, seed {}; pixel filter: {}. It took {} s to render ({} shadow rays); {} of its {} frames were rendered in this run, the others read from the cache `{}`.\n",
                 p.config.spp,
-                p.config.mis,
+                p.config.noise.map_or(String::new(), |n| format!(" at most, until the relative noise is ≤ {n}")),
+                if p.config.mis { "MIS of environment and cosine samples" } else { "environment samples only" },
+                p.config.points,
                 if p.config.same_every_frame { "the same" } else { "fresh" },
                 p.seed,
                 pixel_filter,

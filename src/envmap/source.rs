@@ -11,9 +11,12 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 /// The file name of frame number `n` in a `#`-pattern: the first run of `#` becomes `n`
-/// zero-padded to the run's length (`sky_####.exr`, 7 → `sky_0007.exr`).
+/// zero-padded to the run's length (`sky_####.exr`, 7 → `sky_0007.exr`); a pattern without
+/// `#` names the same file for every `n`.
 pub fn pattern_path(pattern: &str, n: u32) -> String {
-    let start = pattern.find('#').unwrap_or(pattern.len());
+    let Some(start) = pattern.find('#') else {
+        return pattern.to_string(); // one file for every frame
+    };
     let len = pattern[start..].chars().take_while(|&c| c == '#').count();
     format!("{}{:0width$}{}", &pattern[..start], n, &pattern[start + len..], width = len)
 }
@@ -145,6 +148,14 @@ fn read_checked(assets: &Assets, rel: &str, input: &InputConfig) -> Result<Loade
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn patterns_number_their_first_hash_run_and_plain_names_stay() {
+        assert_eq!(pattern_path("sky_####.exr", 7), "sky_0007.exr");
+        assert_eq!(pattern_path("a#b##.exr", 12), "a12b##.exr");
+        assert_eq!(pattern_path("ref.exr", 0), "ref.exr");
+        assert_eq!(pattern_path("ref.exr", 3), "ref.exr");
+    }
 
     #[test]
     fn pattern_pads_the_hash_run() {

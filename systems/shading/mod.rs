@@ -53,7 +53,8 @@ fn yes() -> bool {
 pub enum ShadingConfig {
     /// Tile-based direct lighting from the active lights, Lambertian, with shadow rays.
     Tiles(Tiles),
-    /// Per-pixel importance sampling of the frame's environment with `spp` samples per
+    /// Per-pixel Monte Carlo (MIS of the frame's environment and the cosine lobe, Sobol
+    /// sets) with `spp` samples per
     /// pixel: ground truth at high `spp` (see `reference.rs` for the parameter table).
     Reference(Reference),
 }

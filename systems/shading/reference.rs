@@ -6,7 +6,7 @@
 //! | `spp` | u32 | 1024 | M, samples per pixel (with `noise`, the most a frame may use) |
 //! | `mis` | bool | `true` | half the samples from the environment, half from the cosine lobe, combined by the balance heuristic |
 //! | `points` | `Sobol` \| `Independent` | `Sobol` | each pixel's sample sets: Owen-scrambled Sobol (stratified in 2-D) or independent uniform points |
-//! | `noise` | `Some(f32)` \| `None` | `None` | target relative noise (e.g. `Some(0.002)`): keep doubling the samples per pixel (from 16) until the frame's own RMSE estimate ÷ its mean surface luminance is at most this, or `spp` is reached |
+//! | `noise` | `Some(f32)` \| `None` | `None` | target relative noise (e.g. `Some(0.002)`): keep doubling the samples per primary sample (from 16 with MIS, 8 without) until the frame's own RMSE estimate ÷ its mean surface luminance is at most this, or `spp` is reached |
 //! | `same_every_frame` | bool | `true` | the same sample sets in every frame (per pixel) |
 //! | `shadows` | bool | `true` | trace an any-hit shadow ray per sample with `n·ω > 0` |
 //!
@@ -34,6 +34,12 @@
 //! (halves of one stratified set would not be independent, and would understate it).
 //! `c = ⌈M / (s² · sets)⌉`, so M is rounded up to a multiple of `s² · sets` (4 sets with
 //! MIS, 2 without); the report gives the samples a frame used.
+//!
+//! **A noise target and `same_every_frame`:** each frame stops at its own count, so two
+//! frames may use different numbers of points of the same sets; the reference's error then
+//! cancels less in E(t) between them (the E floor the report gives is computed from the
+//! actual half differences, so it stays honest). Frames never depend on other frames, so
+//! shards render the same bytes.
 //!
 //! **Random numbers:** the scrambles of set `(half, technique)` of sample `k` of frame `t`
 //! are a hash of `(seed, t, k, half, technique)` — `t = 0` for every frame with
@@ -248,7 +254,7 @@ fn estimate(
             }
         }
     });
-    let (f, d) = (gbuffer.resolve(f), gbuffer.resolve(d));
+    let (f, d) = (gbuffer.resolve(f)?, gbuffer.resolve(d)?);
     let (mut sum_f, mut sum_d2, mut m) = (0.0f64, 0.0f64, 0usize);
     for ((f, d), _) in f.iter().zip(&d).zip(surface).filter(|(_, &s)| s) {
         sum_f += luminance(*f) as f64;

@@ -2,7 +2,7 @@
 //!
 //! | parameter | type | default | effect |
 //! |---|---|---|---|
-//! | `tile_size` | u32 | 16 | tile side in pixels (unit of parallel work) |
+//! | `tile_size` | u32 | 16 | tile side in primary samples (pixels with one sample per pixel; the unit of parallel work) |
 //! | `shadows` | bool | `true` | trace an any-hit shadow ray per (pixel, light) with `n·ω > 0` |
 //!
 //! ```ron
@@ -91,7 +91,7 @@ impl System for ShadeTiles {
         let vis = if shadows { res.visibility.as_ref() } else { None };
         let rays = shade_frame_with(gbuffer, &env, &res.active, accel, vis, w, h, tile_size as usize, &mut grid);
         if gbuffer.sub > 1 {
-            res.framebuffer = gbuffer.resolve(grid.clone());
+            gbuffer.resolve_into(&grid, &mut res.framebuffer)?;
             self.grid = grid;
         } else {
             res.framebuffer = grid;

@@ -35,7 +35,7 @@ impl System for CacheVisibility {
     }
 
     fn params(&self) -> serde_json::Value {
-        "1 bit/pixel/live light, static camera and geometry".into()
+        "1 bit per primary sample per live light, static camera and geometry".into()
     }
 
     fn run(&mut self, _world: &mut World, res: &mut Resources) -> Result<()> {
