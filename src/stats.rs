@@ -1,7 +1,9 @@
 //! Confidence intervals over repeated runs (`compare --seeds N`): the Student-t interval on a
 //! mean, and the same on the log of paired ratios (a geometric mean with its interval). The
 //! t quantile is computed here by inverting the t distribution's tail, written with the
-//! regularized incomplete beta function, by bisection (no statistics crate).
+//! regularized incomplete beta function, by bisection (no statistics crate). Also Pearson's
+//! chi-square statistic and its upper tail (the incomplete gamma function), which the tests
+//! of every sampler's density use.
 
 use serde::Serialize;
 
@@ -135,6 +137,78 @@ pub fn t_quantile(p: f64, df: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// Upper tail `P(X² ≥ x)` of the chi-square distribution with `dof` degrees of freedom,
+/// `Q(dof/2, x/2)` by the series or continued fraction of the incomplete gamma function.
+pub fn chi2_p_value(x: f64, dof: f64) -> f64 {
+    let (a, x) = (dof / 2.0, x / 2.0);
+    if x <= 0.0 {
+        return 1.0;
+    }
+    let ln_gamma_a = ln_gamma(a);
+    if x < a + 1.0 {
+        let (mut sum, mut term, mut ap) = (1.0 / a, 1.0 / a, a);
+        for _ in 0..10_000 {
+            ap += 1.0;
+            term *= x / ap;
+            sum += term;
+            if term.abs() < sum.abs() * 1e-15 {
+                break;
+            }
+        }
+        1.0 - sum * (-x + a * x.ln() - ln_gamma_a).exp()
+    } else {
+        let tiny = 1e-300;
+        let mut b = x + 1.0 - a;
+        let mut c = 1.0 / tiny;
+        let mut d = 1.0 / b;
+        let mut h = d;
+        for i in 1..10_000 {
+            let an = -(i as f64) * (i as f64 - a);
+            b += 2.0;
+            d = an * d + b;
+            if d.abs() < tiny {
+                d = tiny;
+            }
+            c = b + an / c;
+            if c.abs() < tiny {
+                c = tiny;
+            }
+            d = 1.0 / d;
+            let del = d * c;
+            h *= del;
+            if (del - 1.0).abs() < 1e-15 {
+                break;
+            }
+        }
+        (-x + a * x.ln() - ln_gamma_a).exp() * h
+    }
+}
+
+/// Pearson's chi-square of observed counts against expected counts; bins with expected
+/// count below 5 are pooled into one. Returns `(statistic, degrees of freedom)`; a count in
+/// a bin expected to be empty makes the statistic infinite (p = 0).
+pub fn chi2(observed: &[f64], expected: &[f64]) -> (f64, f64) {
+    let (mut stat, mut bins) = (0.0, 0usize);
+    let (mut pool_o, mut pool_e) = (0.0, 0.0);
+    for (&o, &e) in observed.iter().zip(expected) {
+        if e <= 0.0 && o > 0.0 {
+            return (f64::INFINITY, (expected.len().max(2) - 1) as f64);
+        }
+        if e < 5.0 {
+            pool_o += o;
+            pool_e += e;
+        } else {
+            stat += (o - e) * (o - e) / e;
+            bins += 1;
+        }
+    }
+    if pool_e > 0.0 {
+        stat += (pool_o - pool_e) * (pool_o - pool_e) / pool_e.max(1e-300);
+        bins += 1;
+    }
+    (stat, (bins.max(2) - 1) as f64)
+}
+
 /// ln Γ(x) for x > 0 (Lanczos, g = 7, nine coefficients: ≈ 15 significant digits).
 fn ln_gamma(x: f64) -> f64 {
     const G: f64 = 7.0;
@@ -223,6 +297,15 @@ fn beta_fraction(a: f64, b: f64, x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn chi2_p_value_matches_tables() {
+        // Critical values: P(X² ≥ 3.841 | 1 dof) = 0.05, P(X² ≥ 18.307 | 10) = 0.05, P(≥ 23.209 | 10) = 0.01.
+        assert!((chi2_p_value(3.841, 1.0) - 0.05).abs() < 1e-3);
+        assert!((chi2_p_value(18.307, 10.0) - 0.05).abs() < 1e-3);
+        assert!((chi2_p_value(23.209, 10.0) - 0.01).abs() < 1e-3);
+        assert!((chi2_p_value(100.0, 100.0) - 0.4813).abs() < 2e-3);
+    }
 
     #[test]
     fn t_quantiles_match_tables() {

@@ -361,6 +361,7 @@ mod tests {
     use super::*;
     use crate::envmap::{texel_solid_angle, Distribution2D, Interpolation};
     use crate::rng::{stream, uniform_f64};
+    use crate::stats::{chi2, chi2_p_value};
 
     /// An asymmetric 16×9 bilinear map: a gradient, a bright texel, black texels (some on
     /// the pole rows and the seam columns).
@@ -386,59 +387,6 @@ mod tests {
         (0..n).map(move |_| (uniform_f64(&mut rng), uniform_f64(&mut rng)))
     }
 
-    /// Upper tail of chi-square by the Wilson–Hilferty normal approximation (good to a few
-    /// per cent of p at the dof used here, plenty for a p > 10⁻³ test).
-    fn chi2_p_value(stat: f64, dof: f64) -> f64 {
-        let c = 2.0 / (9.0 * dof);
-        let z = ((stat / dof).cbrt() - (1.0 - c)) / c.sqrt();
-        0.5 * erfc(z / std::f64::consts::SQRT_2)
-    }
-
-    /// erfc to 1.2·10⁻⁷ relative (Numerical Recipes' `erfcc`).
-    fn erfc(x: f64) -> f64 {
-        let z = x.abs();
-        let t = 1.0 / (1.0 + 0.5 * z);
-        let poly = -z * z - 1.26551223
-            + t * (1.00002368
-                + t * (0.37409196
-                    + t * (0.09678418
-                        + t * (-0.18628806
-                            + t * (0.27886807 + t * (-1.13520398 + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277))))))));
-        let r = t * poly.exp();
-        if x >= 0.0 {
-            r
-        } else {
-            2.0 - r
-        }
-    }
-
-    /// Pearson's statistic, bins expecting < 5 pooled; `(statistic, dof)`.
-    fn chi2(observed: &[f64], expected: &[f64]) -> (f64, f64) {
-        let (mut stat, mut bins, mut po, mut pe) = (0.0, 0usize, 0.0, 0.0);
-        for (&o, &e) in observed.iter().zip(expected) {
-            assert!(e > 0.0 || o == 0.0, "a bin of probability 0 was drawn");
-            if e < 5.0 {
-                po += o;
-                pe += e;
-            } else {
-                stat += (o - e) * (o - e) / e;
-                bins += 1;
-            }
-        }
-        if pe > 0.0 {
-            stat += (po - pe) * (po - pe) / pe;
-            bins += 1;
-        }
-        (stat, (bins.max(2) - 1) as f64)
-    }
-
-    #[test]
-    fn chi2_helper_matches_tables() {
-        // P(X² ≥ 124.342 | 100) = 0.05, P(≥ 135.807 | 100) = 0.01 and P(≥ 18.307 | 10) = 0.05.
-        assert!((chi2_p_value(124.342, 100.0) - 0.05).abs() < 2e-3);
-        assert!((chi2_p_value(135.807, 100.0) - 0.01).abs() < 1e-3);
-        assert!((chi2_p_value(18.307, 10.0) - 0.05).abs() < 3e-3);
-    }
 
     #[test]
     fn lookup_at_texel_centres_returns_the_texel_exactly() {
