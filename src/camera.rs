@@ -4,6 +4,9 @@
 use crate::scene::CameraConfig;
 use glam::Vec3;
 
+/// The pixel filter of every shading, as written into reports.
+pub const PIXEL_FILTER: &str = "camera.pixel_samples primary rays per pixel (1: the pixel centre; s²: one jittered ray per stratum of an s × s grid, box filter), the same rays for reference and methods alike";
+
 /// Hash tag of the sub-pixel jitter: fixed, not the schedule's seed, so every schedule of a
 /// scene traces the same primary rays.
 const JITTER_TAG: u64 = 0x9157_e1a7;
@@ -36,7 +39,16 @@ impl Camera {
         let forward = (Vec3::from(c.target) - eye).normalize();
         let right = forward.cross(Vec3::from(c.up)).normalize();
         let up = right.cross(forward);
-        Camera { eye, forward, right, up, tan_half_fov: (c.fov_y.to_radians() * 0.5).tan(), width: c.width, height: c.height, sub: c.pixel_samples.isqrt().max(1) }
+        Camera {
+            eye,
+            forward,
+            right,
+            up,
+            tan_half_fov: (c.fov_y.to_radians() * 0.5).tan(),
+            width: c.width,
+            height: c.height,
+            sub: c.pixel_samples.isqrt().max(1),
+        }
     }
 
     /// Unit direction of the ray through image point `(x, y)` in pixels (centre of pixel
@@ -76,8 +88,15 @@ mod tests {
 
     #[test]
     fn right_of_image_is_plus_x_looking_down_minus_z() {
-        let cam =
-            Camera::new(&CameraConfig { eye: [0.0; 3], target: [0.0, 0.0, -1.0], up: [0.0, 1.0, 0.0], fov_y: 90.0, width: 4, height: 2, pixel_samples: 1 });
+        let cam = Camera::new(&CameraConfig {
+            eye: [0.0; 3],
+            target: [0.0, 0.0, -1.0],
+            up: [0.0, 1.0, 0.0],
+            fov_y: 90.0,
+            width: 4,
+            height: 2,
+            pixel_samples: 1,
+        });
         assert!(cam.ray_dir(3.5, 1.0).x > 0.0);
         assert!(cam.ray_dir(2.0, 0.5).y > 0.0, "row 0 is the top");
         assert!((cam.ray_dir(2.0, 1.0) - Vec3::NEG_Z).length() < 1e-6);

@@ -51,7 +51,13 @@ pub fn export_mitsuba(scene: &Scene, frame: u32, spp: u32, dir: &Path) -> Result
     let _ = writeln!(xml, "    <float name=\"fov\" value=\"{:?}\"/>", c.fov_y);
     let _ = writeln!(xml, "    <string name=\"fov_axis\" value=\"y\"/>");
     let _ = writeln!(xml, "    <float name=\"near_clip\" value=\"0.0001\"/>");
-    let _ = writeln!(xml, "    <transform name=\"to_world\"><lookat origin=\"{}\" target=\"{}\" up=\"{}\"/></transform>", v(c.eye), v(c.target), v(c.up));
+    let _ = writeln!(
+        xml,
+        "    <transform name=\"to_world\"><lookat origin=\"{}\" target=\"{}\" up=\"{}\"/></transform>",
+        v(c.eye),
+        v(c.target),
+        v(c.up)
+    );
     let _ = writeln!(xml, "    <sampler type=\"multijitter\"><integer name=\"sample_count\" value=\"{spp}\"/></sampler>");
     let _ = writeln!(xml, "    <film type=\"hdrfilm\">");
     let _ = writeln!(xml, "      <integer name=\"width\" value=\"{}\"/><integer name=\"height\" value=\"{}\"/>", c.width, c.height);
@@ -61,7 +67,10 @@ pub fn export_mitsuba(scene: &Scene, frame: u32, spp: u32, dir: &Path) -> Result
     if env.interpolation != Interpolation::Bilinear {
         // Mitsuba 3's envmap always interpolates bilinearly: a Nearest map is not the same
         // function there (the lighting differs by a fraction of a percent on smooth maps).
-        let _ = writeln!(xml, "  <!-- the scene's map is Nearest; Mitsuba's envmap is bilinear: set interpolation: Bilinear to compare exactly -->");
+        let _ = writeln!(
+            xml,
+            "  <!-- the scene's map is Nearest; Mitsuba's envmap is bilinear: set interpolation: Bilinear to compare exactly -->"
+        );
     }
     let _ = writeln!(xml, "  <emitter type=\"envmap\">");
     let _ = writeln!(xml, "    <string name=\"filename\" value=\"env.exr\"/>");

@@ -40,8 +40,8 @@ pub mod resources;
 pub mod rng;
 pub mod scene;
 pub mod schedule;
-pub mod sobol;
 pub mod scoring;
+pub mod sobol;
 pub mod stats;
 
 #[path = "../systems/mod.rs"]

@@ -317,9 +317,8 @@ fn hit_fractions(gb: &dibl_ecs::resources::GBuffer) -> Vec<f64> {
     (0..w * h)
         .map(|k| {
             let (i, j) = (k % w, k / w);
-            let hit = (0..s * s)
-                .filter(|q| matches!(gb.pixels[(j * s + q / s) * gb.width + i * s + q % s], PrimaryHit::Hit { .. }))
-                .count();
+            let hit =
+                (0..s * s).filter(|q| matches!(gb.pixels[(j * s + q / s) * gb.width + i * s + q % s], PrimaryHit::Hit { .. })).count();
             hit as f64 / (s * s) as f64
         })
         .collect()

@@ -133,7 +133,11 @@ fn check(name: &str, text: &str) {
     let z = block_z(&ours, &theirs, &edge, width, 1.0);
     let worst = z.iter().fold(0.0f64, |m, z| m.max(z.abs()));
     let mean_z = z.iter().sum::<f64>() / z.len() as f64;
-    eprintln!("{name}: {} blocks × channels, largest |z| {worst:.2}, mean z {mean_z:.3}, mean z² {:.3}", z.len(), z.iter().map(|z| z * z).sum::<f64>() / z.len() as f64);
+    eprintln!(
+        "{name}: {} blocks × channels, largest |z| {worst:.2}, mean z {mean_z:.3}, mean z² {:.3}",
+        z.len(),
+        z.iter().map(|z| z * z).sum::<f64>() / z.len() as f64
+    );
     // 64 blocks × 3 channels; each z is close to a standard normal when the renderers agree:
     // |z| < 4.5 for all of them fails by chance with probability < 0.2 %.
     assert!(worst < 4.5, "{name}: largest block |z| between dibl-ecs and Mitsuba is {worst:.2}");

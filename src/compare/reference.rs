@@ -4,6 +4,7 @@
 //! another renderer made, read from EXR files, without a noise estimate.
 
 use super::*;
+use crate::camera::PIXEL_FILTER;
 use crate::envmap::io::decode_env;
 use crate::envmap::source::pattern_path;
 use crate::io::write_bytes_atomic;
@@ -11,7 +12,6 @@ use crate::resources::{ReferenceCache, Resources};
 use crate::scene::{EnvironmentConfig, GeometryConfig};
 use crate::schedule::System;
 use crate::systems::metrics::Look;
-use crate::systems::shading::PIXEL_FILTER;
 use std::path::{Path, PathBuf};
 
 /// Play the scene's reference schedule over every frame (frames from the cache where they

@@ -387,7 +387,6 @@ mod tests {
         (0..n).map(move |_| (uniform_f64(&mut rng), uniform_f64(&mut rng)))
     }
 
-
     #[test]
     fn lookup_at_texel_centres_returns_the_texel_exactly() {
         // W and H − 1 powers of two: (i + ½)/W and j/(H − 1) are exact in f64.

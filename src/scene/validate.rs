@@ -135,7 +135,12 @@ fn camera(c: &CameraConfig) -> Result<(), Invalid> {
     if s * s != c.pixel_samples {
         return fail(
             "camera.pixel_samples",
-            format!("must be a square (1, 4, 9, 16, …: an s × s grid of strata), got {}; nearest: {} or {}", c.pixel_samples, s * s, (s + 1) * (s + 1)),
+            format!(
+                "must be a square (1, 4, 9, 16, …: an s × s grid of strata), got {}; nearest: {} or {}",
+                c.pixel_samples,
+                s * s,
+                (s + 1) * (s + 1)
+            ),
         );
     }
     Ok(())

@@ -53,9 +53,8 @@ impl System for RecordReference {
             .take()
             .ok_or_else(|| fail("the shader gave no half-sample difference (ground truth must estimate its own noise)"))?;
         let n = res.framebuffer.len();
-        let mask: Option<Vec<bool>> = (t == res.frames.start).then(|| {
-            res.gbuffer.as_ref().map(|g| g.surface_pixels()).unwrap_or(vec![false; n])
-        });
+        let mask: Option<Vec<bool>> =
+            (t == res.frames.start).then(|| res.gbuffer.as_ref().map(|g| g.surface_pixels()).unwrap_or(vec![false; n]));
         let truth = Arc::make_mut(res.truth.get_or_insert_with(Default::default));
         if truth.intensities.len() != t as usize {
             return Err(fail("the reference must be rendered from frame 0, in order"));

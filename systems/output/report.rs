@@ -85,7 +85,7 @@ impl System for WriteRunReport {
             plan,
             frame_count: res.frame_count,
             frames: (res.frames.start, res.frames.end),
-            pixel_filter: format!("{} ({} per pixel)", crate::systems::shading::PIXEL_FILTER, res.camera.sub * res.camera.sub),
+            pixel_filter: format!("{} ({} per pixel)", crate::camera::PIXEL_FILTER, res.camera.sub * res.camera.sub),
             threads: rayon::current_num_threads(),
             stats: res.stats.clone(),
             shadow_rays_total: res.stats.shadow_rays.iter().sum(),

@@ -20,7 +20,7 @@ mod visibility;
 
 pub use bvh::BuildBvh;
 pub use primary::TracePrimary;
-pub use reference::{render_reference, PixelPoints, Reference, ReferenceImage, ReferenceParams, ShadeReference, PIXEL_FILTER};
+pub use reference::{render_reference, PixelPoints, Reference, ReferenceImage, ReferenceParams, ShadeReference};
 pub use tiles::{shade_frame, shade_frame_with, ShadeTiles, Tiles};
 pub use visibility::CacheVisibility;
 

@@ -145,14 +145,7 @@ impl Reference {
 
 impl Default for Reference {
     fn default() -> Self {
-        Reference {
-            spp: reference_spp(),
-            mis: true,
-            points: PixelPoints::Sobol,
-            noise: None,
-            same_every_frame: true,
-            shadows: true,
-        }
+        Reference { spp: reference_spp(), mis: true, points: PixelPoints::Sobol, noise: None, same_every_frame: true, shadows: true }
     }
 }
 
@@ -181,9 +174,6 @@ pub struct ReferenceImage {
     /// Shadow rays traced.
     pub shadow_rays: u64,
 }
-
-/// The pixel filter of the reference and of `shade_tiles`, as written into reports.
-pub const PIXEL_FILTER: &str = "camera.pixel_samples primary rays per pixel (1: the pixel centre; s²: one jittered ray per stratum of an s × s grid, box filter), the same rays for reference and methods alike";
 
 /// Render one frame of the reference from the G-buffer, the frame's map and distribution,
 /// and the BVH for shadow rays (`None`: no shadows).
@@ -235,23 +225,15 @@ pub fn render_reference(
 }
 
 /// `(F, D, relative noise)` of the image from the half sums, `n_half` samples per half.
-fn estimate(
-    gbuffer: &GBuffer,
-    env: &EnvMap,
-    sums: &[[DVec3; 2]],
-    n_half: u32,
-    surface: &[bool],
-) -> Result<(Vec<Vec3>, Vec<Vec3>, f64)> {
+fn estimate(gbuffer: &GBuffer, env: &EnvMap, sums: &[[DVec3; 2]], n_half: u32, surface: &[bool]) -> Result<(Vec<Vec3>, Vec<Vec3>, f64)> {
     let inv = 1.0 / (2.0 * n_half.max(1) as f64);
     let mut f = crate::budget::try_vec(sums.len(), Vec3::ZERO, "the reference's estimate")?;
     let mut d = crate::budget::try_vec(sums.len(), Vec3::ZERO, "the reference's half-sample difference")?;
-    f.par_iter_mut().zip(d.par_iter_mut()).zip(sums.par_iter().zip(gbuffer.pixels.par_iter())).for_each(|((f, d), (s, hit))| {
-        match *hit {
-            PrimaryHit::Miss { dir } => *f = env.lookup(dir),
-            PrimaryHit::Hit { .. } => {
-                *f = ((s[0] + s[1]) * inv).as_vec3();
-                *d = ((s[0] - s[1]) * inv).as_vec3();
-            }
+    f.par_iter_mut().zip(d.par_iter_mut()).zip(sums.par_iter().zip(gbuffer.pixels.par_iter())).for_each(|((f, d), (s, hit))| match *hit {
+        PrimaryHit::Miss { dir } => *f = env.lookup(dir),
+        PrimaryHit::Hit { .. } => {
+            *f = ((s[0] + s[1]) * inv).as_vec3();
+            *d = ((s[0] - s[1]) * inv).as_vec3();
         }
     });
     let (f, d) = (gbuffer.resolve(f)?, gbuffer.resolve(d)?);
@@ -405,7 +387,7 @@ impl System for ShadeReference {
             self.name().into(),
             serde_json::json!({
                 "params": p,
-                "pixel_filter": PIXEL_FILTER,
+                "pixel_filter": crate::camera::PIXEL_FILTER,
                 "pixel_samples": res.camera.sub * res.camera.sub,
                 "spp_per_frame": spp,
                 "relative_noise_per_frame": noise,
