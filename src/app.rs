@@ -4,9 +4,11 @@
 use crate::budget::{self, Estimate};
 use crate::envmap::io::write_exr;
 use crate::envmap::source::load_frame;
+use crate::fingerprint::EnvFingerprint;
 use crate::io::create_dir;
+use crate::manifest::{self, RunId};
 use crate::resources::{GroundTruth, ReferenceCache, Resources};
-use crate::scene::Scene;
+use crate::scene::{Assets, Scene};
 use crate::schedule::Role;
 use crate::systems::build_schedule;
 use crate::{Error, Result};
@@ -26,6 +28,10 @@ pub struct PlayOptions {
     pub truth: Option<Arc<GroundTruth>>,
     /// Where the reference's frames are cached (`compare`, with `Scoring::Record`).
     pub reference_cache: Option<ReferenceCache>,
+    /// Replace a finished run of another scene or variant in the output folder (its files
+    /// are removed) instead of refusing it (`compare`, which rewrites its folders whole).
+    /// A run still writing there is refused either way.
+    pub replace: bool,
 }
 
 /// What a finished `play` leaves: the world and resources after the last system.
@@ -38,12 +44,33 @@ pub struct Played {
     pub resources: Resources,
 }
 
-/// The output folder of a scene when none is given.
-pub fn default_out_dir(scene: &Scene) -> PathBuf {
-    match &scene.output.dir {
-        Some(d) => PathBuf::from(d),
-        None => Path::new("out").join(scene.name()),
+/// The output folder of a scene's default schedule when none is given: `output.dir`,
+/// relative to the scene file's folder like every path in the scene file (to the working
+/// directory for the built-in scene), else `out/<scene name>` relative to the working
+/// directory.
+pub fn scene_out_dir(scene: &Scene) -> PathBuf {
+    match (&scene.output.dir, &scene.assets) {
+        (Some(d), Assets::Dir(base)) => base.join(d),
+        (Some(d), Assets::Embedded) => PathBuf::from(d),
+        (None, _) => Path::new("out").join(scene.name()),
     }
+}
+
+/// The output folder of `play` when none is given: [`scene_out_dir`] for the default
+/// schedule, `<that>/<variant>/` for a variant (as `compare` lays out its runs), so
+/// variants never write into one folder.
+pub fn default_out_dir(scene: &Scene) -> PathBuf {
+    let base = scene_out_dir(scene);
+    if scene.variant == "default" {
+        base
+    } else {
+        base.join(variant_dir(&scene.variant))
+    }
+}
+
+/// A folder name for a variant: its name with anything but `[A-Za-z0-9._@-]` replaced by `_`.
+pub fn variant_dir(name: &str) -> String {
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || "._@-".contains(c) { c } else { '_' }).collect()
 }
 
 /// The schedule `play` would run, as text, without running it.
@@ -105,12 +132,15 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
     if !scene.run.force {
         budget::check(&scene, &Estimate::of(&scene))?;
     }
-    create_dir(&out_dir)?;
+    // The folder is claimed for this run before anything is written into it (manifest.json).
+    let environment = EnvFingerprint::of(&scene);
+    let claim = manifest::claim(&out_dir, &RunId::of(&scene, &environment)?, frames.clone(), opts.replace)?;
     remove_stale_temp_files(&out_dir);
     let mut schedule = build_schedule(&scene);
     let mut res = Resources::new(Arc::new(scene), out_dir.clone());
     res.truth = opts.truth.clone();
     res.reference_cache = opts.reference_cache.clone();
+    res.environment = Some(environment);
     let plan = schedule.entries();
     res.reports.insert("plan".into(), serde_json::to_value(plan).unwrap_or_default());
     let mut world = World::new();
@@ -140,6 +170,7 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
         b.finish_and_clear();
     }
     schedule.run_finish(&mut world, &mut res)?;
+    claim.complete(&res.written)?;
     Ok(Played { out_dir, world, resources: res })
 }
 

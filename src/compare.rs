@@ -63,7 +63,7 @@ use std::sync::Arc;
 pub struct CompareOptions {
     /// Output folder; default the scene's `output.dir`, else `out/<scene name>`.
     pub out: Option<PathBuf>,
-    /// Reference cache folder; default `.reference-cache` beside the output folder.
+    /// Reference cache folder; default `<out>/.reference-cache`.
     pub cache: Option<PathBuf>,
     /// Recompute the reference even if it is cached (the cache is then overwritten).
     pub no_cache: bool,
@@ -178,6 +178,10 @@ pub struct ReferenceSummary {
     /// Estimated floor of E(t) set by the reference's own noise, mean over frame pairs:
     /// linear, display (NaN, unknown, for an external reference).
     pub noise_e: [f64; 2],
+    /// Why a rendered reference's own noise is unknown (then `noise_rmse` and `noise_e` are
+    /// NaN, `null` in JSON): its half-sample estimates are not independent, e.g. fewer than
+    /// two samples per half. `None` when it is estimated (or the reference is external).
+    pub noise_unknown: Option<String>,
     /// Per frame (empty for an external reference).
     pub per_frame: Vec<ReferenceFrame>,
 }
@@ -380,7 +384,7 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
     if opts.seeds == 0 {
         return Err(Error::value(&scene.path, "--seeds", "must be at least 1"));
     }
-    let out_dir = opts.out.clone().unwrap_or_else(|| app::default_out_dir(scene));
+    let out_dir = opts.out.clone().unwrap_or_else(|| app::scene_out_dir(scene));
     let methods = method_names(scene, opts)?;
     // Every run of the comparison is checked before any is started or any file written.
     if !scene.run.force {
@@ -399,8 +403,8 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
     let (truth, reference) = match external {
         Some(r) => r,
         None => {
-            let cache_root =
-                opts.cache.clone().unwrap_or_else(|| out_dir.parent().unwrap_or(std::path::Path::new(".")).join(".reference-cache"));
+            // Inside the folder asked for: a comparison writes nothing outside it.
+            let cache_root = opts.cache.clone().unwrap_or_else(|| out_dir.join(".reference-cache"));
             reference::reference_run(scene, &out_dir, &cache_root, opts, &shown)?
         }
     };
@@ -521,7 +525,7 @@ fn mean_pairs(pairs: &[[f64; 2]]) -> [f64; 2] {
 
 /// A folder name for a variant: its name with anything but `[A-Za-z0-9._@-]` replaced.
 fn dir_name(name: &str) -> String {
-    name.chars().map(|c| if c.is_ascii_alphanumeric() || "._@-".contains(c) { c } else { '_' }).collect()
+    app::variant_dir(name)
 }
 
 /// The runs of one variant summarised: each value's mean and interval over the runs.
@@ -592,8 +596,10 @@ fn run_method(
         s.output.formats.push(Format::Exr);
     }
     let schedule = s.schedule.clone();
-    let played =
-        app::play(s, &PlayOptions { out: Some(dir.clone()), progress: opts.progress, truth: Some(truth.clone()), reference_cache: None })?;
+    let played = app::play(
+        s,
+        &PlayOptions { out: Some(dir.clone()), progress: opts.progress, truth: Some(truth.clone()), reference_cache: None, replace: true },
+    )?;
     let r = played.resources;
     let setup_seconds = r.timings.preprocess_seconds(|role| role == Role::Setup);
     let preprocess_seconds = r.timings.preprocess_seconds(Role::is_method_cost);

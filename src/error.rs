@@ -73,6 +73,15 @@ pub enum Error {
         /// What they were for.
         what: String,
     },
+    /// An output folder holds, or is being written by, another run: refused before anything
+    /// is written, so two runs never mix in one folder.
+    #[error("output folder {dir}: {message}")]
+    OtherRun {
+        /// The output folder.
+        dir: PathBuf,
+        /// Both runs, and what to do.
+        message: String,
+    },
     /// A system failed for a reason of its own.
     #[error("system `{system}`: {message}")]
     System {

@@ -14,7 +14,8 @@
 //! - [`envmap`], [`geometry`], [`camera`], [`color`], [`rng`], [`io`]: the framework's
 //!   shared machinery;
 //! - [`systems`]: the systems themselves, one folder per family (see `systems/mod.rs`);
-//! - [`app`]: `play`, `plan` and `vem`, the entry points the CLI calls;
+//! - [`app`]: `play`, `plan` and `vem`, the entry points the CLI calls, with [`manifest`]
+//!   (one run per output folder) and [`fingerprint`] (stable hashes of what a scene renders);
 //! - [`compare`] (with [`stats`] for its confidence intervals): scoring every method of a
 //!   scene against ground truth.
 //!
@@ -34,8 +35,10 @@ pub mod components;
 pub mod envmap;
 pub mod error;
 pub mod export;
+pub mod fingerprint;
 pub mod geometry;
 pub mod io;
+pub mod manifest;
 pub mod resources;
 pub mod rng;
 pub mod scene;

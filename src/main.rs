@@ -20,7 +20,9 @@ enum Command {
     Play {
         /// Scene file (RON). Without it, the built-in `sun-sky.ron` plays.
         scene: Option<PathBuf>,
-        /// Output folder (default: the scene's output.dir, else out/<scene name>).
+        /// Output folder (default: the scene's output.dir, else out/<scene name>; with
+        /// --variant V, V's folder inside it). It holds one run: a folder of another run is
+        /// refused.
         #[arg(long)]
         out: Option<PathBuf>,
         #[command(flatten)]
@@ -47,7 +49,7 @@ enum Command {
         /// Output folder (default: the scene's output.dir, else out/<scene name>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Reference cache folder (default: .reference-cache beside the output folder).
+        /// Reference cache folder (default: <out>/.reference-cache).
         #[arg(long)]
         cache: Option<PathBuf>,
         /// Recompute the reference even if it is cached.

@@ -59,6 +59,9 @@ pub struct Resources {
     pub score_previews: Vec<(u32, Vec<Vec3>)>,
     /// Where long systems report what they are doing (a progress line), when someone shows it.
     pub progress: Option<Progress>,
+    /// The fingerprint of the scene's environment, when the caller computed it (`play`
+    /// does, once); `lights.ron` records it and `load_lights` checks it.
+    pub environment: Option<crate::fingerprint::EnvFingerprint>,
 }
 
 /// A progress sink: takes one short line at a time (the latest replaces the previous).
@@ -91,6 +94,7 @@ impl Resources {
             scores: Vec::new(),
             score_previews: Vec::new(),
             progress: None,
+            environment: None,
             scene,
         }
     }

@@ -11,6 +11,7 @@ mod compare;
 mod contracts;
 mod metrics;
 mod mitsuba;
+mod outputs;
 mod play;
 mod sampling;
 mod scene;

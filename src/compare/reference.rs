@@ -30,7 +30,7 @@ pub(super) fn reference_run(
         .ground_truth_params(s.schedule.seed)
         .ok_or_else(|| fail("the reference schedule's shading is not ground truth"))?;
     let key = cache_key(scene, &params)?;
-    let dir = cache_root.join(format!("{:016x}", fnv1a(key.as_bytes())));
+    let dir = cache_root.join(format!("{:016x}", crate::fingerprint::fnv1a(key.as_bytes())));
     create_dir(&dir)?;
     write_bytes_atomic(&dir.join("key.json"), key.as_bytes())?;
     s.run.frames = 0..scene.frame_count;
@@ -42,13 +42,23 @@ pub(super) fn reference_run(
     let cache = ReferenceCache::new(dir.clone(), opts.no_cache);
     let played = app::play(
         s,
-        &PlayOptions { out: Some(out_dir.join("reference")), progress: opts.progress, truth: None, reference_cache: Some(cache) },
+        &PlayOptions {
+            out: Some(out_dir.join("reference")),
+            progress: opts.progress,
+            truth: None,
+            reference_cache: Some(cache),
+            replace: true,
+        },
     )?;
     let mut res = played.resources;
     let truth = res.truth.take().ok_or_else(|| fail("the reference run recorded nothing"))?;
     let log = res.reference_cache.take().map(|c| c.log).unwrap_or_default();
     if log.len() != truth.noise.len() {
         return Err(fail(format!("{} reference frames logged, {} recorded", log.len(), truth.noise.len())));
+    }
+    let unknown = noise_unknown(scene, &params, &truth);
+    if let Some(why) = &unknown {
+        eprintln!("warning: compare: the reference's own noise is unknown: {why}");
     }
     let per_frame: Vec<ReferenceFrame> = log
         .iter()
@@ -58,8 +68,8 @@ pub(super) fn reference_run(
             seconds: l.seconds,
             cached: l.cached,
             shadow_rays: l.shadow_rays,
-            noise_rmse: n.rmse,
-            noise_e: n.e,
+            noise_rmse: if unknown.is_some() { [f64::NAN; 2] } else { n.rmse },
+            noise_e: if unknown.is_some() { n.e.map(|_| [f64::NAN; 2]) } else { n.e },
         })
         .collect();
     let f = per_frame.len().max(1) as f64;
@@ -75,9 +85,36 @@ pub(super) fn reference_run(
         shadow_rays: log.iter().map(|l| l.shadow_rays).sum(),
         noise_rmse: [0, 1].map(|k| per_frame.iter().map(|r| r.noise_rmse[k]).sum::<f64>() / f),
         noise_e: mean_pairs(&pairs),
+        noise_unknown: unknown,
         per_frame,
     };
     Ok((truth, summary))
+}
+
+/// Why the half-sample difference of this reference does not estimate its noise, if it
+/// does not: fewer than two samples per half (and primary ray), or halves that agree
+/// exactly on pixels that see geometry (they are then not independent estimates, and a
+/// noise of 0 would claim a noiseless reference).
+fn noise_unknown(scene: &Scene, params: &ReferenceParams, truth: &GroundTruth) -> Option<String> {
+    let s = scene.camera.pixel_samples.isqrt().max(1);
+    let (env, cos) = params.config.split(s * s);
+    let per_half = (env + cos) / 2;
+    if per_half < 2 {
+        return Some(format!(
+            "{per_half} sample per half-estimate and primary ray (at --reference-spp {}): at least 2 are needed for the two halves to estimate its noise; raise the spp",
+            params.config.spp
+        ));
+    }
+    let surface = truth.mask.iter().any(|&m| m);
+    let zero: Vec<usize> = truth.noise.iter().enumerate().filter(|(_, n)| n.rmse == [0.0; 2]).map(|(t, _)| t).collect();
+    (surface && !zero.is_empty()).then(|| {
+        format!(
+            "its two half-sample estimates agree exactly in {} of {} frames (first: frame {}), so they are not independent",
+            zero.len(),
+            truth.noise.len(),
+            zero[0]
+        )
+    })
 }
 
 /// The reference read from EXR frames another renderer made: frame t is
@@ -134,6 +171,7 @@ pub(super) fn external_reference(scene: &Scene, pattern: &str, shown: &[u32]) ->
         shadow_rays: 0,
         noise_rmse: [f64::NAN; 2],
         noise_e: [f64::NAN; 2],
+        noise_unknown: None,
         per_frame: Vec::new(),
     };
     Ok((Arc::new(truth), summary))
@@ -172,27 +210,8 @@ fn cache_key(scene: &Scene, p: &ReferenceParams) -> Result<String> {
         params: &'a ReferenceParams,
         files: Vec<(String, String)>,
     }
-    let mut names: Vec<String> = Vec::new();
-    for g in &scene.geometry {
-        if let GeometryConfig::Obj { path, .. } = g {
-            names.push(path.clone());
-            // The MTL files it names change its albedo.
-            let text = String::from_utf8_lossy(&scene.assets.read(path)?).into_owned();
-            let base = Path::new(path).parent().unwrap_or(Path::new(""));
-            for line in text.lines().filter_map(|l| l.trim().strip_prefix("mtllib ")) {
-                names.push(base.join(line.trim()).to_string_lossy().into_owned());
-            }
-        }
-    }
-    match &scene.environment {
-        EnvironmentConfig::Sequence { pattern, start, end, .. } => names.extend((*start..=*end).map(|n| pattern_path(pattern, n))),
-        EnvironmentConfig::Static { path, .. } | EnvironmentConfig::Rotating { path, .. } => names.push(path.clone()),
-        _ => {}
-    }
-    let files = names
-        .into_iter()
-        .map(|n| Ok((format!("{:016x}", fnv1a(&scene.assets.read(&n).unwrap_or_default())), n)))
-        .collect::<Result<Vec<_>>>()?;
+    let mut files = crate::fingerprint::geometry_files(scene)?;
+    files.extend(crate::fingerprint::environment_files(scene));
     let key = Key {
         version: REFERENCE_CACHE_VERSION,
         camera: &scene.camera,
@@ -203,9 +222,4 @@ fn cache_key(scene: &Scene, p: &ReferenceParams) -> Result<String> {
         files,
     };
     serde_json::to_string_pretty(&key).map_err(|e| fail(e.to_string()))
-}
-
-/// FNV-1a, 64 bit: a stable hash for cache names (not for security).
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
 }

@@ -178,6 +178,9 @@ pub fn summary(r: &CompareReport) -> String {
             f(r.reference.noise_e[1])
         );
         let _ = writeln!(s, "A method's RMSE or E is resolved only where it is well above the reference's own noise (last row); otherwise raise the reference's spp.\n");
+        if let Some(why) = &r.reference.noise_unknown {
+            let _ = writeln!(s, "The reference's own noise is unknown (shown as —): {why}.\n");
+        }
         for (k, name) in ["lin", "disp"].iter().enumerate() {
             if let Some(b) = &r.noise_to_best[k] {
                 let _ = writeln!(

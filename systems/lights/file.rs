@@ -4,6 +4,7 @@
 //! LightFile(
 //!     frame_count: 48,
 //!     made_by: "cluster_per_frame",
+//!     environment: Some((hash: "9f3c2a61d04b7e15", scene: "scenes/sun-sky.ron")),
 //!     lights: [
 //!         (id: 0, dir: (0.99, 0.10, 0.09), radiance: (3.1, 2.9, 2.5), start: 0, end: 0, members: 1, track: None),
 //!     ],
@@ -11,11 +12,17 @@
 //! ```
 //! `dir` is the unit direction towards the light; `radiance` the weight of
 //! [`Light`]; `start..=end` the lifetime (frames); `members` the samples it was made from;
-//! `track` the per-frame radiance over the lifetime when the clusterer made one. Floats are
+//! `track` the per-frame radiance over the lifetime when the clusterer made one.
+//! `environment` is the fingerprint of the environment the lights were made for
+//! ([`EnvFingerprint`]: its configuration, input policy, the bytes of its files and its
+//! frame count, with the scene file it was taken from): `load_lights` refuses a file whose
+//! fingerprint differs from the scene's, naming both scenes. A file without one (written
+//! before it was recorded, or by hand) loads with a warning. Floats are
 //! written in their shortest round-trip form, so a saved and reloaded light set renders the
 //! same bytes.
 
 use crate::components::{Lifetime, Light, RadianceTrack};
+use crate::fingerprint::EnvFingerprint;
 use crate::io::write_bytes_atomic;
 use crate::resources::Resources;
 use crate::schedule::{Role, System};
@@ -33,6 +40,10 @@ pub struct LightFile {
     pub frame_count: u32,
     /// The system that made the lights.
     pub made_by: String,
+    /// The fingerprint of the environment the lights were made for (`None` in files that
+    /// predate it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub environment: Option<EnvFingerprint>,
     /// The lights, in id order.
     pub lights: Vec<LightRecord>,
 }
@@ -97,7 +108,8 @@ impl System for SaveLights {
     }
 
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
-        let file = LightFile { frame_count: res.frame_count, made_by: self.made_by.into(), lights: collect(world) };
+        let environment = Some(res.environment.clone().unwrap_or_else(|| EnvFingerprint::of(&res.scene)));
+        let file = LightFile { frame_count: res.frame_count, made_by: self.made_by.into(), environment, lights: collect(world) };
         let path = res.out_dir.join("lights.ron");
         let text = ron::ser::to_string_pretty(&file, ron::ser::PrettyConfig::default().depth_limit(2))
             .map_err(|e| Error::System { system: "save_lights", message: e.to_string() })?;
@@ -136,6 +148,31 @@ impl System for LoadLights {
                 "frame_count",
                 format!("lights are for {} frames but the scene's VEM has {}", file.frame_count, res.frame_count),
             ));
+        }
+        let here = res.environment.clone().unwrap_or_else(|| EnvFingerprint::of(&res.scene));
+        match &file.environment {
+            Some(made) if made.hash != here.hash => {
+                return Err(Error::value(
+                    &self.path,
+                    "environment",
+                    format!(
+                        "the lights were made for the environment of {} (fingerprint {}), but {} renders another environment \
+                         (fingerprint {}: its maps, their files, the input policy or the frame count differ); \
+                         make the light file from this scene",
+                        made.scene, made.hash, here.scene, here.hash
+                    ),
+                ));
+            }
+            Some(_) => {}
+            None => {
+                let warning = format!(
+                    "{} records no environment fingerprint (an older or hand-written file): it is not checked against {}'s environment",
+                    self.path.display(),
+                    here.scene
+                );
+                eprintln!("warning: {warning}");
+                res.reports.insert("load_lights".into(), serde_json::json!({ "warning": warning }));
+            }
         }
         let mut ids = std::collections::HashSet::new();
         for (k, l) in file.lights.iter().enumerate() {
