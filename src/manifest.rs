@@ -276,6 +276,17 @@ impl Drop for Claim {
         m.shards.retain(|s| s.frames != self.frames || s.state == ShardState::Complete);
         if m.shards.is_empty() && m.frames.is_empty() && unlisted_outputs(&self.dir).is_empty() {
             let _ = std::fs::remove_file(self.dir.join(MANIFEST));
+            // Leave no folder of locks behind when nobody else writes here (our own shared
+            // lock released first; another writer's would keep the exclusive one from us).
+            let _ = self._running.unlock();
+            let free = lock_file(&self.dir, RUNNING_LOCK).is_ok_and(|f| f.try_lock().is_ok());
+            if free {
+                let _ = std::fs::remove_file(self.dir.join(RUNNING_LOCK));
+                let _ = std::fs::remove_file(self.dir.join(MANIFEST_LOCK));
+                // Only an empty folder goes (frames/ too, if the run made it and wrote nothing).
+                let _ = std::fs::remove_dir(self.dir.join("frames"));
+                let _ = std::fs::remove_dir(&self.dir);
+            }
         } else {
             let _ = m.write(&self.dir);
         }

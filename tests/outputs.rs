@@ -41,7 +41,7 @@ fn manifest(dir: &Path) -> serde_json::Value {
 fn variants_default_to_folders_of_their_own() {
     let dir = temp_dir("variant-dirs");
     std::fs::write(dir.join("tiny.ron"), TINY).unwrap();
-    for args in [&["play", "tiny.ron", "--frames", "0..1"][..], &["play", "tiny.ron", "--variant", "crn", "--frames", "0..1"]] {
+    for args in [&["play", "tiny.ron", "--frames", "1..2"][..], &["play", "tiny.ron", "--variant", "crn", "--frames", "1..2"]] {
         let r = dibl_in(&dir, args);
         assert!(r.status.success(), "{args:?}: {}", stderr(&r));
     }
@@ -49,9 +49,10 @@ fn variants_default_to_folders_of_their_own() {
     assert_eq!(manifest(&base)["run"]["variant"], "default");
     assert_eq!(manifest(&crn)["run"]["variant"], "crn");
     assert_ne!(manifest(&base)["run"]["hash"], manifest(&crn)["run"]["hash"]);
-    // Each folder holds its own run's frame; the same-every-frame variant's differs.
-    let a = std::fs::read(base.join("frames/0000.exr")).unwrap();
-    let b = std::fs::read(crn.join("frames/0000.exr")).unwrap();
+    // Each folder holds its own run's frame; the same-every-frame variant's differs (from
+    // frame 1 on: it reuses frame 0's samples).
+    let a = std::fs::read(base.join("frames/0001.exr")).unwrap();
+    let b = std::fs::read(crn.join("frames/0001.exr")).unwrap();
     assert!(a != b, "the variants rendered the same frame: is the test scene's variant a no-op?");
 }
 
@@ -183,7 +184,7 @@ fn a_light_file_of_another_environment_is_refused_naming_both() {
     assert_eq!(r.status.code(), Some(2));
     let err = stderr(&r);
     assert!(err.contains("a.ron") && err.contains("b.ron") && err.contains(&made.hash) && err.contains("environment"), "{err}");
-    assert!(!dir.join("b/manifest.json").exists(), "a refused run keeps no claim on its folder");
+    assert!(!dir.join("b").exists(), "a refused run leaves its folder behind");
     let r = dibl_in(&dir, &["play", "c.ron", "--out", "c", "--lights", "a/lights.ron"]);
     assert!(r.status.success(), "{}", stderr(&r));
     // A file without a fingerprint (older) loads, with a warning.

@@ -349,7 +349,8 @@ pub enum Format {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutputConfig {
-    /// Output folder relative to the working directory; default `out/<scene name>`.
+    /// Output folder, relative to the scene file's folder (the working directory for the
+    /// built-in scene); default `out/<scene name>` relative to the working directory.
     #[serde(default)]
     pub dir: Option<String>,
     /// Files to write.
