@@ -83,6 +83,13 @@ pub fn to_srgb8(c: Vec3, exposure: f32, tone_map: ToneMap) -> [u8; 3] {
     [d.x, d.y, d.z].map(|v| (srgb_encode(v) * 255.0 + 0.5).clamp(0.0, 255.0) as u8)
 }
 
+/// A linear RGB image as 8-bit sRGB bytes (R, G, B per pixel, row-major) after exposure
+/// (stops) and tone map: what `write_frame` saves as PNG and `view` serves, so both show the
+/// same pixels.
+pub fn srgb8_image(pixels: &[Vec3], exposure: f32, tone_map: ToneMap) -> Vec<u8> {
+    pixels.iter().flat_map(|&c| to_srgb8(c, exposure, tone_map)).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -16,7 +16,8 @@
 //! - [`systems`]: the systems themselves, one folder per family (see `systems/mod.rs`);
 //! - [`app`]: `play`, `plan` and `vem`, the entry points the CLI calls;
 //! - [`compare`] (with [`stats`] for its confidence intervals): scoring every method of a
-//!   scene against ground truth.
+//!   scene against ground truth;
+//! - [`view`]: the interactive preview in the browser (`dibl-ecs view`).
 //!
 //! Conventions (lat-long mapping, pdfs, camera) are set out in `docs/design.md`.
 #![warn(missing_docs)]
@@ -43,6 +44,7 @@ pub mod schedule;
 pub mod scoring;
 pub mod sobol;
 pub mod stats;
+pub mod view;
 
 #[path = "../systems/mod.rs"]
 pub mod systems;

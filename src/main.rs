@@ -96,6 +96,26 @@ enum Command {
         #[arg(long, default_value_t = 1024)]
         spp: u32,
     },
+    /// Preview a scene's sequence in the browser: serves a page on 127.0.0.1 (play/pause, a
+    /// timeline, exposure, two variants side by side) with frames rendered on request.
+    /// Runs until killed (Ctrl-C).
+    View {
+        /// Scene file (RON); default the built-in scene.
+        scene: Option<PathBuf>,
+        /// Variant shown first (and preprocessed before the server starts); the page offers
+        /// every variant.
+        #[arg(long)]
+        variant: Option<String>,
+        /// Port on 127.0.0.1 (0: any free port).
+        #[arg(long, default_value_t = 0)]
+        port: u16,
+        /// Trace every shadow ray every frame, even for lights that persist.
+        #[arg(long)]
+        no_reuse: bool,
+        /// Run even when the memory estimate exceeds `input.max_memory`.
+        #[arg(long)]
+        force: bool,
+    },
     /// Write the scene's video environment map frames as EXR files.
     Vem {
         /// Scene file (RON); default the built-in scene.
@@ -203,6 +223,19 @@ fn run(cli: Cli) -> Result<()> {
             let e = dibl_ecs::export::export_mitsuba(&s, frame, spp.max(1), &out)?;
             println!("wrote {} ({} shapes, {} triangles)", e.xml.display(), e.shapes, e.triangles);
             println!("render: python3 -c \"import mitsuba as mi; mi.set_variant('scalar_rgb'); mi.Bitmap(mi.render(mi.load_file('{}'))).write('frame.exr')\"", e.xml.display());
+        }
+        Command::View { scene, variant, port, no_reuse, force } => {
+            let s = load(scene.as_deref(), &Overrides { variant, no_reuse, force, ..Default::default() })?;
+            let name = s.path.display().to_string();
+            eprintln!("view: preprocessing {name} (variant `{}`)", s.variant);
+            let preview = dibl_ecs::view::Preview::new(s, dibl_ecs::view::DEFAULT_CACHE_BYTES)
+                .with_context(|| format!("preparing the preview of {name}"))?;
+            dibl_ecs::view::serve(std::sync::Arc::new(preview), port, |addr| {
+                use std::io::Write;
+                println!("view: http://{addr}/");
+                let _ = std::io::stdout().flush();
+                eprintln!("view: serving {name} until interrupted (Ctrl-C)");
+            })?;
         }
         Command::Vem { scene, out } => {
             let s = load(scene.as_deref(), &Overrides::default())?;

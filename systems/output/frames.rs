@@ -2,7 +2,7 @@
 //! `frames/NNNN.png` (the formats the scene's `output.formats` lists) and keeps an 8-bit
 //! preview for the GIF. PNG = linear × 2^exposure, tone-mapped, sRGB-encoded.
 
-use crate::color::to_srgb8;
+use crate::color::srgb8_image;
 use crate::envmap::io::write_exr;
 use crate::io::{create_dir, write_atomic};
 use crate::resources::Resources;
@@ -59,7 +59,7 @@ impl System for WriteFrame {
             return Ok(());
         }
         let out = &res.scene.output;
-        let rgb: Vec<u8> = res.framebuffer.iter().flat_map(|&c| to_srgb8(c, out.exposure, out.tone_map)).collect();
+        let rgb = srgb8_image(&res.framebuffer, out.exposure, out.tone_map);
         if self.png {
             let p = frame_path(&res.out_dir, t, "png");
             write_atomic(&p, |tmp| {
