@@ -17,3 +17,4 @@ mod scene;
 mod shading;
 mod snippets;
 mod stability;
+mod view;

@@ -34,8 +34,8 @@ use std::sync::{Arc, Mutex};
 /// The page, one static HTML file with its script; `{{…}}` placeholders are filled per request.
 const PAGE: &str = include_str!("page.html");
 
-/// Exposures the server accepts, stops (2^±40 covers any radiance an f32 image holds).
-pub const EXPOSURE_RANGE: std::ops::RangeInclusive<f32> = -40.0..=40.0;
+/// Exposures the server accepts, stops: the range of `output.exposure`.
+pub const EXPOSURE_RANGE: std::ops::RangeInclusive<f32> = -64.0..=64.0;
 
 /// Default memory for encoded PNGs kept for repeated requests, bytes.
 pub const DEFAULT_CACHE_BYTES: usize = 256 << 20;
