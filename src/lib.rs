@@ -17,7 +17,8 @@
 //! - [`app`]: `play`, `plan` and `vem`, the entry points the CLI calls, with [`manifest`]
 //!   (one run per output folder) and [`fingerprint`] (stable hashes of what a scene renders);
 //! - [`compare`] (with [`stats`] for its confidence intervals): scoring every method of a
-//!   scene against ground truth.
+//!   scene against ground truth;
+//! - [`view`]: the interactive preview in the browser (`dibl-ecs view`).
 //!
 //! Conventions (lat-long mapping, pdfs, camera) are set out in `docs/design.md`.
 #![warn(missing_docs)]
@@ -46,6 +47,7 @@ pub mod schedule;
 pub mod scoring;
 pub mod sobol;
 pub mod stats;
+pub mod view;
 
 #[path = "../systems/mod.rs"]
 pub mod systems;

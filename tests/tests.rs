@@ -18,3 +18,4 @@ mod scene;
 mod shading;
 mod snippets;
 mod stability;
+mod view;
