@@ -32,10 +32,10 @@ fn sun_sky_samples(frames: u32) -> (Vec<Sample>, u32) {
     // Re-derive the frame count from the edited environment.
     let env = scene.environment.clone();
     scene.set_environment(env);
-    scene.schedule.sampler =
-        SamplerConfig::Importance(Draw { samples: SAMPLES_PER_FRAME, xi: XiPattern::Independent, same_every_frame: false });
+    scene.schedule.sampler_config =
+        Some(SamplerConfig::Importance(Draw { samples: SAMPLES_PER_FRAME, xi: XiPattern::Independent, same_every_frame: false }));
     let seed = scene.schedule.seed;
-    let sampler = scene.schedule.sampler.clone();
+    let sampler = scene.schedule.sampler().clone();
     let mut res = Resources::new(Arc::new(scene), std::env::temp_dir());
     let mut world = hecs::World::new();
     LoadEnvironment { all_frames: true }.run(&mut world, &mut res).expect("environment");

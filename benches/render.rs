@@ -83,8 +83,9 @@ fn main() {
             let mut s = scene("per-frame");
             s.camera.width = 512;
             s.camera.height = 512;
-            s.schedule.sampler = SamplerConfig::Importance(Draw { samples: 200, xi: XiPattern::Independent, same_every_frame: false });
-            s.schedule.clusterer = ClustererConfig::PerFrame;
+            s.schedule.sampler_config =
+                Some(SamplerConfig::Importance(Draw { samples: 200, xi: XiPattern::Independent, same_every_frame: false }));
+            s.schedule.clusterer_config = Some(ClustererConfig::PerFrame);
             if let dibl_ecs::scene::EnvironmentConfig::SunSky { frames, .. } = &mut s.environment {
                 *frames = 8;
             }

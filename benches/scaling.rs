@@ -29,13 +29,13 @@ fn set_frames(s: &mut Scene, n: u32) {
 }
 
 fn set_samples(s: &mut Scene, n: u32) {
-    if let SamplerConfig::Importance(d) = &mut s.schedule.sampler {
+    if let Some(SamplerConfig::Importance(d)) = &mut s.schedule.sampler_config {
         d.samples = n;
     }
 }
 
 fn set_k(s: &mut Scene, n: u32) {
-    if let ClustererConfig::KMeans(p) = &mut s.schedule.clusterer {
+    if let Some(ClustererConfig::KMeans(p)) = &mut s.schedule.clusterer_config {
         p.k = n;
     }
 }

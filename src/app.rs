@@ -26,6 +26,11 @@ pub struct PlayOptions {
     pub truth: Option<Arc<GroundTruth>>,
     /// Where the reference's frames are cached (`compare`, with `Scoring::Record`).
     pub reference_cache: Option<ReferenceCache>,
+    /// The progress label (default `play of <scene> (variant `v`)`).
+    pub label: Option<String>,
+    /// Estimated seconds of the work after this run (the rest of a comparison), shown with
+    /// the progress.
+    pub after_seconds: Option<f64>,
 }
 
 /// What a finished `play` leaves: the world and resources after the last system.
@@ -36,6 +41,8 @@ pub struct Played {
     pub world: World,
     /// The resources (timings, stats, reports).
     pub resources: Resources,
+    /// Wall time of the whole run, seconds.
+    pub wall_seconds: f64,
 }
 
 /// The output folder of a scene when none is given.
@@ -81,7 +88,7 @@ pub fn plan_with_rays(scene: &Scene) -> String {
 /// The plan's line on the clusterer's work, for schedules that cluster.
 fn clustering_work(scene: &Scene) -> String {
     let sampled = !scene.geometry.is_empty() && scene.schedule.shading.uses_lights() && scene.run.lights.is_none();
-    match scene.schedule.clusterer.work_per_iteration(scene.frame_count, scene.schedule.sampler.samples_per_frame()) {
+    match scene.schedule.clusterer().work_per_iteration(scene.frame_count, scene.schedule.sampler().samples_per_frame()) {
         Some((distances, cap)) if sampled => format!(
             "clustering work: {distances} distances per brute-force assignment step (the accelerated one evaluates a small share), at most {cap} steps\n"
         ),
@@ -91,6 +98,7 @@ fn clustering_work(scene: &Scene) -> String {
 
 /// Render a scene: run its schedule and write its outputs.
 pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
+    let started = std::time::Instant::now();
     let out_dir = opts.out.clone().unwrap_or_else(|| default_out_dir(&scene));
     let frames = scene.run.frames.clone();
     // `Scene::resolve` checks the range; a scene edited through the library may not have.
@@ -105,8 +113,19 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
     if !scene.run.force {
         budget::check(&scene, &Estimate::of(&scene))?;
     }
+    // A missing input is named before any output folder exists.
+    scene.check_inputs()?;
     create_dir(&out_dir)?;
     remove_stale_temp_files(&out_dir);
+    let label = opts.label.clone().unwrap_or_else(|| format!("play of {} (variant `{}`)", scene.path.display(), scene.variant));
+    crate::interrupt::set_task(label.clone());
+    // What an interrupt message reports as complete on disk.
+    let writes_frames = scene.output.formats.iter().any(|f| matches!(f, crate::scene::Format::Exr | crate::scene::Format::Png));
+    if writes_frames {
+        crate::interrupt::set_frames(&out_dir.join("frames"), "written to", frames.clone());
+    } else if let Some(c) = &opts.reference_cache {
+        crate::interrupt::set_frames(&c.dir, "cached in", frames.clone());
+    }
     let mut schedule = build_schedule(&scene);
     let mut res = Resources::new(Arc::new(scene), out_dir.clone());
     res.truth = opts.truth.clone();
@@ -114,47 +133,36 @@ pub fn play(scene: Scene, opts: &PlayOptions) -> Result<Played> {
     let plan = schedule.entries();
     res.reports.insert("plan".into(), serde_json::to_value(plan).unwrap_or_default());
     let mut world = World::new();
-    let bar = frames_bar(opts.progress, frames.end - frames.start, "preprocess");
-    if let Some(b) = &bar {
-        b.enable_steady_tick(std::time::Duration::from_millis(250));
-        let b = b.clone();
-        res.progress = Some(Arc::new(move |line: &str| b.set_message(line.to_string())));
+    let progress = Arc::new(std::sync::Mutex::new(crate::progress::Progress::new(
+        opts.progress,
+        label,
+        frames.end - frames.start,
+        opts.after_seconds,
+    )));
+    if opts.progress {
+        let p = progress.clone();
+        res.progress = Some(Arc::new(move |line: &str| lock(&p).note(line)));
     }
     // Long preprocess systems (clustering a thousand frames) show which one is running.
     schedule.run_preprocess_with(&mut world, &mut res, |name| {
-        if let Some(b) = &bar {
-            b.set_message(name.to_string());
-            b.tick();
-        }
+        lock(&progress).note(name);
+        crate::interrupt::check()
     })?;
-    if let Some(b) = &bar {
-        b.set_message("frames");
-    }
+    lock(&progress).frames_begin();
     for t in frames {
+        crate::interrupt::check()?;
         schedule.run_frame(&mut world, &mut res, t)?;
-        if let Some(b) = &bar {
-            b.inc(1);
-        }
+        crate::interrupt::frame_done(t);
+        lock(&progress).frame_done();
     }
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+    lock(&progress).finish();
     schedule.run_finish(&mut world, &mut res)?;
-    Ok(Played { out_dir, world, resources: res })
+    Ok(Played { out_dir, world, resources: res, wall_seconds: started.elapsed().as_secs_f64() })
 }
 
-/// A progress bar over `len` frames on stderr (hidden when stderr is not a terminal), or
-/// none when `on` is false.
-pub(crate) fn frames_bar(on: bool, len: u32, msg: &'static str) -> Option<indicatif::ProgressBar> {
-    on.then(|| {
-        let b = indicatif::ProgressBar::new(len as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{msg:>18} [{bar:40}] {pos}/{len} frames  {elapsed} (eta {eta})")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b.set_message(msg);
-        b
-    })
+/// The progress, also after a panic elsewhere (it only prints).
+fn lock(p: &std::sync::Mutex<crate::progress::Progress>) -> std::sync::MutexGuard<'_, crate::progress::Progress> {
+    p.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// Remove the temporary files an interrupted run left (see [`crate::io::is_stale_temp`]) in
@@ -209,15 +217,41 @@ pub fn summary(p: &Played) -> String {
             k["distance_sum"].as_f64().unwrap_or(f64::NAN)
         ));
     }
-    if rays > 0 && shade > 0.0 {
+    let reused: u64 = r.stats.shadow_rays_reused.iter().sum();
+    if reused > 0 && shade > 0.0 {
+        // Rays per second alone would make the reuse look slower (it skips the cheap,
+        // coherent part of the work): count the shadow tests answered, traced or reused.
+        let tests = rays + reused;
         s.push_str(&format!(
-            "shadow rays {rays} ({:.0} per frame), {:.2} M rays/s in shading\n",
-            rays as f64 / n,
-            rays as f64 / shade / 1e6
+            "shadow rays: {} traced ({} per frame), {} avoided by reusing persistent lights' masks ({:.0}% of {} shadow tests); {} shadow tests/s in shading\n",
+            count(rays as f64),
+            count(rays as f64 / n),
+            count(reused as f64),
+            100.0 * reused as f64 / tests as f64,
+            count(tests as f64),
+            count(tests as f64 / shade)
+        ));
+    } else if rays > 0 && shade > 0.0 {
+        s.push_str(&format!(
+            "shadow rays: {} traced ({} per frame), {} rays/s in shading\n",
+            count(rays as f64),
+            count(rays as f64 / n),
+            count(rays as f64 / shade)
         ));
     }
+    s.push_str(&format!("wall time: {}\n", crate::progress::human(p.wall_seconds)));
     s.push_str(&format!("output: {}\n", p.out_dir.display()));
     s
+}
+
+/// A count for people: `950`, `12.3 k`, `4.56 M`, `1.23 G`.
+fn count(x: f64) -> String {
+    match x {
+        x if x >= 1e9 => format!("{:.2} G", x / 1e9),
+        x if x >= 1e6 => format!("{:.2} M", x / 1e6),
+        x if x >= 1e4 => format!("{:.1} k", x / 1e3),
+        x => format!("{x:.0}"),
+    }
 }
 
 /// Write every frame of the scene's VEM as `dir/NNNN.exr`; returns the paths.

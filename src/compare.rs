@@ -395,6 +395,33 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
         Some(pattern) => Some(reference::external_reference(scene, pattern, &shown)?),
         None => None,
     };
+    scene.check_inputs()?;
+    // Runs of the methods: each variant that depends on its seed runs `seeds` times.
+    let total_runs: u32 = methods
+        .iter()
+        .map(|m| scene.clone().with_variant(m).map_or(1, |s| if crate::systems::uses_seed(&s) { opts.seeds } else { 1 }))
+        .sum();
+    crate::interrupt::set_outer(Some(format!("compare of {}", scene.path.display())));
+    if opts.progress {
+        // Said at once: the reference alone can take minutes.
+        let runs = total_runs;
+        let reference = match &opts.reference_frames {
+            Some(p) => format!("the reference from {p}"),
+            None => format!(
+                "the reference ({} spp unless cached)",
+                scene.reference.shading.samples_per_pixel().map_or("?".into(), |n| n.to_string())
+            ),
+        };
+        eprintln!(
+            "compare: {} ({frames} frame{}): {reference}, then {} method{} in {runs} run{}: {}",
+            scene.path.display(),
+            if frames == 1 { "" } else { "s" },
+            methods.len(),
+            if methods.len() == 1 { "" } else { "s" },
+            if runs == 1 { "" } else { "s" },
+            methods.join(", ")
+        );
+    }
     create_dir(&out_dir)?;
     let (truth, reference) = match external {
         Some(r) => r,
@@ -405,6 +432,8 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
         }
     };
     let mut variants = Vec::new();
+    // Wall seconds of the method runs so far, for the whole comparison's time left.
+    let (mut runs_done, mut run_seconds) = (0u32, 0.0f64);
     let mut previews: Vec<(String, Vec<Vec<Vec3>>)> = vec![("reference".into(), truth.previews.iter().map(|p| p.1.clone()).collect())];
     for (k, name) in methods.iter().enumerate() {
         let s = scene.clone().with_variant(name)?;
@@ -422,7 +451,13 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
                 eprintln!("compare: variant `{name}` ({}/{}){seeds}", k + 1, methods.len());
             }
             let run_dir = if i == 0 { dir.clone() } else { dir.join(format!("seed-{i}")) };
-            let (run, shots) = run_method(&s, i, run_dir, &truth, opts, &shown)?;
+            let label = if n > 1 { format!("`{name}` seed {}/{n}", i + 1) } else { format!("`{name}`") };
+            // The runs after this one, at the mean wall time of those done so far.
+            let after = (runs_done > 0).then(|| (total_runs - runs_done - 1) as f64 * run_seconds / runs_done as f64);
+            let t0 = std::time::Instant::now();
+            let (run, shots) = run_method(&s, i, run_dir, &truth, opts, &shown, label, after)?;
+            runs_done += 1;
+            run_seconds += t0.elapsed().as_secs_f64();
             if i == 0 {
                 previews.push((name.clone(), shots));
             }
@@ -463,6 +498,7 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
         files: Vec::new(),
     };
     report::write_all(&mut report, &shown, &previews)?;
+    crate::interrupt::set_outer(None);
     Ok(report)
 }
 
@@ -573,6 +609,7 @@ fn summarize(name: &str, schedule: crate::scene::ScheduleConfig, uses_seed: bool
 
 /// Play run `index` of one method (`s`, its variant selected) into `dir`, with every frame
 /// scored in memory against the reference.
+#[allow(clippy::too_many_arguments)]
 fn run_method(
     s: &Scene,
     index: u32,
@@ -580,6 +617,8 @@ fn run_method(
     truth: &Arc<GroundTruth>,
     opts: &CompareOptions,
     shown: &[u32],
+    label: String,
+    after_seconds: Option<f64>,
 ) -> Result<(VariantRun, Vec<Vec<Vec3>>)> {
     let name = s.variant.clone();
     let mut s = s.clone();
@@ -592,8 +631,17 @@ fn run_method(
         s.output.formats.push(Format::Exr);
     }
     let schedule = s.schedule.clone();
-    let played =
-        app::play(s, &PlayOptions { out: Some(dir.clone()), progress: opts.progress, truth: Some(truth.clone()), reference_cache: None })?;
+    let played = app::play(
+        s,
+        &PlayOptions {
+            out: Some(dir.clone()),
+            progress: opts.progress,
+            truth: Some(truth.clone()),
+            reference_cache: None,
+            label: Some(label),
+            after_seconds,
+        },
+    )?;
     let r = played.resources;
     let setup_seconds = r.timings.preprocess_seconds(|role| role == Role::Setup);
     let preprocess_seconds = r.timings.preprocess_seconds(Role::is_method_cost);

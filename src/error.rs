@@ -73,6 +73,27 @@ pub enum Error {
         /// What they were for.
         what: String,
     },
+    /// A folder to create is, or lies inside, an existing file.
+    #[error("{}", not_a_folder(path, file))]
+    NotAFolder {
+        /// The folder asked for.
+        path: PathBuf,
+        /// The existing file in its way (`path` itself or one of its parents).
+        file: PathBuf,
+    },
+    /// A value given on the command line is out of range for the scene.
+    #[error("{path}: {flag}: {message}")]
+    Flag {
+        /// The scene file.
+        path: PathBuf,
+        /// The flag as typed with its value, e.g. `--frames 5..5`.
+        flag: String,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
+    /// The run was interrupted (Ctrl-C) and stopped between two steps.
+    #[error("interrupted")]
+    Interrupted,
     /// A system failed for a reason of its own.
     #[error("system `{system}`: {message}")]
     System {
@@ -81,6 +102,14 @@ pub enum Error {
         /// What went wrong.
         message: String,
     },
+}
+
+fn not_a_folder(path: &std::path::Path, file: &std::path::Path) -> String {
+    if path == file {
+        format!("{}: exists and is a file, not a folder (an output folder is needed)", path.display())
+    } else {
+        format!("{}: cannot create this folder: {} is a file, not a folder", path.display(), file.display())
+    }
 }
 
 /// Result with the library's [`Error`].

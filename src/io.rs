@@ -22,12 +22,16 @@ pub fn is_stale_temp(file_name: &str) -> bool {
 
 /// Write `path` atomically: `write` fills the temporary file, which is then renamed to `path`.
 /// On failure the temporary file is removed and `path` is left as it was.
+/// Once an interrupt was requested ([`crate::interrupt`]) no new file is started.
 pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    crate::interrupt::check()?;
     let tmp = temp_path(path);
+    crate::interrupt::track_temp(&tmp, true);
     let result = write(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
+    crate::interrupt::track_temp(&tmp, false);
     result
 }
 
@@ -36,9 +40,17 @@ pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomic(path, |tmp| std::fs::write(tmp, bytes).map_err(|e| Error::io(path, e)))
 }
 
-/// Create a directory and its parents, naming it in the error.
+/// Create a directory and its parents, naming it in the error (and, when it or one of its
+/// parents is a file, that file). The folders it creates are recorded
+/// ([`crate::interrupt::note_created`]) so that those still empty at exit can be removed.
 pub fn create_dir(path: &Path) -> Result<()> {
-    std::fs::create_dir_all(path).map_err(|e| Error::io(path, e))
+    let missing: Vec<PathBuf> = path.ancestors().take_while(|a| !a.as_os_str().is_empty() && !a.exists()).map(Path::to_path_buf).collect();
+    if let Some(file) = path.ancestors().find(|a| !a.as_os_str().is_empty() && a.exists() && !a.is_dir()) {
+        return Err(Error::NotAFolder { path: path.to_path_buf(), file: file.to_path_buf() });
+    }
+    std::fs::create_dir_all(path).map_err(|e| Error::io(path, e))?;
+    crate::interrupt::note_created(missing.into_iter().rev());
+    Ok(())
 }
 
 #[cfg(test)]

@@ -1,9 +1,9 @@
 //! `dibl-ecs`: the command line. Errors print as `error: …` with their cause chain and exit 2.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Parser, Subcommand};
 use dibl_ecs::app::{self, PlayOptions};
-use dibl_ecs::scene::{Overrides, Scene};
+use dibl_ecs::scene::{FrameRange, Overrides, Scene};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -112,9 +112,9 @@ struct RunArgs {
     /// Use this named variant of the scene's schedule (`reference` is the ground truth).
     #[arg(long)]
     variant: Option<String>,
-    /// Only frames A..B (B exclusive).
-    #[arg(long, value_parser = parse_range)]
-    frames: Option<std::ops::Range<u32>>,
+    /// Only frames A..B (B exclusive); A.. runs to the last frame, ..B from frame 0.
+    #[arg(long, value_parser = FrameRange::parse)]
+    frames: Option<FrameRange>,
     /// Take the lights from a saved light file (lights.ron) instead of sampling and clustering.
     #[arg(long)]
     lights: Option<PathBuf>,
@@ -129,11 +129,28 @@ impl RunArgs {
     }
 }
 
-fn parse_range(s: &str) -> std::result::Result<std::ops::Range<u32>, String> {
-    let (a, b) = s.split_once("..").ok_or_else(|| format!("`{s}` is not a range A..B"))?;
-    let a: u32 = a.trim().parse().map_err(|e| format!("`{a}`: {e}"))?;
-    let b: u32 = b.trim().parse().map_err(|e| format!("`{b}`: {e}"))?;
-    Ok(a..b)
+/// Put `verb path` before a library error, without repeating the path when the error
+/// already starts with it: `playing s.ron: s.ron: --frames …` becomes `playing s.ron: --frames …`.
+fn in_context<T>(r: dibl_ecs::Result<T>, verb: &str, path: &Path) -> Result<T> {
+    r.map_err(|e| {
+        if matches!(e, dibl_ecs::Error::Interrupted) {
+            return anyhow::Error::new(e);
+        }
+        let msg = e.to_string();
+        let shown = path.display().to_string();
+        match msg.strip_prefix(&format!("{shown}: ")).or_else(|| msg.strip_prefix(&format!("{shown}:"))) {
+            Some(rest) => anyhow::anyhow!("{verb} {shown}: {rest}"),
+            None => anyhow::Error::new(e).context(format!("{verb} {shown}")),
+        }
+    })
+}
+
+/// Print the warnings of [`Scene::check_inputs`] after checking every input exists.
+fn check_inputs(s: &Scene) -> Result<()> {
+    for w in s.check_inputs()? {
+        eprintln!("warning: {w}");
+    }
+    Ok(())
 }
 
 /// Load a scene (the built-in one without a path) and apply the command line's choices once.
@@ -150,17 +167,21 @@ fn run(cli: Cli) -> Result<()> {
         Command::Play { scene, out, run, plan, force } => {
             let s = load(scene.as_deref(), &Overrides { force, ..run.overrides() })?;
             if plan {
+                check_inputs(&s)?;
                 print!("{}", app::plan_with_rays(&s));
                 return Ok(());
             }
             print!("{}", dibl_ecs::budget::Estimate::of(&s).describe());
-            let name = s.path.display().to_string();
-            let played =
-                app::play(s, &PlayOptions { out, progress: true, ..Default::default() }).with_context(|| format!("playing {name}"))?;
+            let path = s.path.clone();
+            let played = in_context(app::play(s, &PlayOptions { out, progress: true, ..Default::default() }), "playing", &path)?;
             print!("{}", app::summary(&played));
             println!("frames: {}", played.out_dir.join("frames").display());
         }
-        Command::Plan { scene, run } => print!("{}", app::plan_with_rays(&load(scene.as_deref(), &run.overrides())?)),
+        Command::Plan { scene, run } => {
+            let s = load(scene.as_deref(), &run.overrides())?;
+            check_inputs(&s)?;
+            print!("{}", app::plan_with_rays(&s));
+        }
         Command::Compare {
             scene,
             out,
@@ -187,11 +208,11 @@ fn run(cli: Cli) -> Result<()> {
                 reference_frames,
             };
             // The largest of the comparison's runs (each is checked against the limit).
-            let runs = dibl_ecs::compare::run_estimates(&s, &opts)?;
+            let runs = in_context(dibl_ecs::compare::run_estimates(&s, &opts), "comparing", &s.path)?;
             if let Some((_, largest)) = runs.iter().max_by_key(|(_, e)| e.total()) {
                 print!("largest run's {}", largest.describe());
             }
-            let r = dibl_ecs::compare::compare(&s, &opts)?;
+            let r = in_context(dibl_ecs::compare::compare(&s, &opts), "comparing", &s.path)?;
             print!("{}", dibl_ecs::compare::summary(&r));
             println!("report: {}", r.out_dir.join("report.md").display());
         }
@@ -213,14 +234,49 @@ fn run(cli: Cli) -> Result<()> {
     Ok(())
 }
 
+/// Exit code of a run stopped by Ctrl-C (128 + SIGINT, as shells report it).
+const INTERRUPTED: u8 = 130;
+
+/// How long a Ctrl-C waits for the run to stop at its next step before the process exits
+/// anyway (a single frame or clustering step can be long).
+const INTERRUPT_GRACE: std::time::Duration = std::time::Duration::from_secs(3);
+
+/// Ctrl-C: ask the run to stop between steps; if it has not within [`INTERRUPT_GRACE`]
+/// (or on a second Ctrl-C), say what is complete, remove the temporary files being written
+/// and the empty folders this run made, and exit.
+fn install_interrupt_handler() {
+    let handler = || {
+        let again = dibl_ecs::interrupt::requested();
+        dibl_ecs::interrupt::request();
+        if !again {
+            std::thread::sleep(INTERRUPT_GRACE);
+        }
+        dibl_ecs::interrupt::remove_temp_files();
+        dibl_ecs::interrupt::remove_empty_folders();
+        eprintln!("{}", dibl_ecs::interrupt::message());
+        std::process::exit(INTERRUPTED as i32);
+    };
+    // Without a handler (another one is installed), Ctrl-C still stops the process; the
+    // outputs stay whole (atomic writes).
+    let _ = ctrlc::set_handler(handler);
+}
+
 fn main() -> ExitCode {
+    install_interrupt_handler();
     let code = match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(_) if dibl_ecs::interrupt::requested() => {
+            dibl_ecs::interrupt::remove_empty_folders();
+            eprintln!("{}", dibl_ecs::interrupt::message());
+            ExitCode::from(INTERRUPTED)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)
         }
     };
+    // An output folder this run created and left empty (an error before the first file) goes.
+    dibl_ecs::interrupt::remove_empty_folders();
     // A test hook: the peak resident memory of this process, as the tests that check that
     // refused runs allocate nothing read it.
     if std::env::var_os("DIBL_PRINT_PEAK_MEMORY").is_some() {

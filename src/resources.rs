@@ -240,6 +240,9 @@ pub struct VisibilityCache {
     pub masks: std::collections::HashMap<u32, Vec<u64>>,
     /// Shadow rays traced for the current frame's new lights.
     pub rays_this_frame: u64,
+    /// Per light id, the shadow rays its mask cost when it was traced: what each later
+    /// frame of its life would trace without the reuse.
+    pub mask_rays: std::collections::HashMap<u32, u64>,
     /// Most masks alive at once over the run.
     pub peak_masks: usize,
 }
@@ -275,6 +278,9 @@ pub struct Stats {
     pub lights_active: Vec<u32>,
     /// Shadow rays traced in each rendered frame.
     pub shadow_rays: Vec<u64>,
+    /// Shadow rays not traced in each rendered frame because a persistent light's mask from
+    /// an earlier frame was reused (`cache_visibility`; empty without it).
+    pub shadow_rays_reused: Vec<u64>,
     /// Primary rays traced.
     pub primary_rays: u64,
     /// Triangles in the acceleration structure.

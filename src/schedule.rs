@@ -197,13 +197,19 @@ impl Schedule {
 
     /// Run the preprocess stage.
     pub fn run_preprocess(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
-        self.run_preprocess_with(world, res, |_| {})
+        self.run_preprocess_with(world, res, |_| Ok(()))
     }
 
-    /// Run the preprocess stage, calling `starting(name)` before each system (for progress).
-    pub fn run_preprocess_with(&mut self, world: &mut World, res: &mut Resources, mut starting: impl FnMut(&str)) -> Result<()> {
+    /// Run the preprocess stage, calling `starting(name)` before each system (for progress;
+    /// an error from it, such as an interrupt, stops the stage).
+    pub fn run_preprocess_with(
+        &mut self,
+        world: &mut World,
+        res: &mut Resources,
+        mut starting: impl FnMut(&str) -> Result<()>,
+    ) -> Result<()> {
         for s in &mut self.preprocess {
-            starting(s.name());
+            starting(s.name())?;
             let secs = run_timed(s.as_mut(), world, res)?;
             res.timings.preprocess.push((s.name().to_string(), secs));
         }

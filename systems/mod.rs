@@ -82,9 +82,9 @@ pub fn build_schedule(scene: &Scene) -> Schedule {
     }
     if !lights {
         let why = if geometry { "the shader samples the environment per pixel itself" } else { "no geometry to light" };
-        s.leave_out("sampling, clustering, activate_lights, cache_visibility", why);
+        s.leave_out("sampling, clustering, save_lights, activate_lights, cache_visibility, write_light_figure", why);
     } else if from_file {
-        s.leave_out("sampling, clustering", "lights come from the file given with --lights");
+        s.leave_out("sampling, clustering, save_lights", "lights come from the file given with --lights");
     }
     if lights {
         match &scene.run.lights {
@@ -92,8 +92,8 @@ pub fn build_schedule(scene: &Scene) -> Schedule {
                 s.add(Stage::Preprocess, lights::LoadLights { path: path.clone() });
             }
             None => {
-                s.add_boxed(Stage::Preprocess, sched.sampler.build(seed));
-                let clusterer = sched.clusterer.build(seed);
+                s.add_boxed(Stage::Preprocess, sched.sampler().build(seed));
+                let clusterer = sched.clusterer().build(seed);
                 let made_by = clusterer.name();
                 s.add_boxed(Stage::Preprocess, clusterer);
                 s.add(Stage::Preprocess, lights::SaveLights { made_by });
@@ -109,7 +109,7 @@ pub fn build_schedule(scene: &Scene) -> Schedule {
         // Lights that outlive a frame without moving keep their shadow tests (static camera
         // and geometry). Lights from a file persist unless each lives one frame; reusing
         // their masks is exact either way.
-        let persistent = from_file || (sched.clusterer.lights_persist() && !sched.clusterer.lights_move());
+        let persistent = from_file || (sched.clusterer().lights_persist() && !sched.clusterer().lights_move());
         if !persistent {
             s.leave_out("cache_visibility", "the clusterer's lights live one frame: a mask would be used once");
         } else if !sched.shading.reads_visibility_masks() {

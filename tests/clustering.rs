@@ -206,8 +206,9 @@ fn sun_sky_samples(frames: u32, n: u32) -> (Vec<Sample>, Resources, World) {
     // Re-derive the frame count from the edited environment.
     let env = scene.environment.clone();
     scene.set_environment(env);
-    scene.schedule.sampler = SamplerConfig::Importance(Draw { samples: n, xi: XiPattern::Independent, same_every_frame: false });
-    let sampler = scene.schedule.sampler.clone();
+    scene.schedule.sampler_config =
+        Some(SamplerConfig::Importance(Draw { samples: n, xi: XiPattern::Independent, same_every_frame: false }));
+    let sampler = scene.schedule.sampler().clone();
     let mut res = Resources::new(Arc::new(scene), std::env::temp_dir());
     let mut world = World::new();
     LoadEnvironment { all_frames: true }.run(&mut world, &mut res).expect("environment");
@@ -225,13 +226,13 @@ fn one_ron_line_switches_to_kmeans_with_defaults() {
         Scene::parse(&scene_text(10, "KMeans(k: 512, alpha: 3.0, beta: 3.0, gamma: 1.0)"), Path::new("t.ron"), Assets::Dir(".".into()))
             .expect("parses");
     let ClustererConfig::KMeans(KMeans { k, alpha, beta, gamma, max_iterations, seed, init, luminance, radiance, accelerate }) =
-        scene.schedule.clusterer.clone()
+        scene.schedule.clusterer().clone()
     else {
-        panic!("not KMeans: {:?}", scene.schedule.clusterer)
+        panic!("not KMeans: {:?}", scene.schedule.clusterer())
     };
     assert_eq!((k, alpha, beta, gamma, max_iterations, seed), (512, 3.0, 3.0, 1.0, 300, None));
     assert_eq!((init, luminance, radiance, accelerate), (KMeansInit::Random, LuminanceScale::Linear, RadianceMode::SpanAverage, true));
-    let sys = scene.schedule.clusterer.build(scene.schedule.seed);
+    let sys = scene.schedule.clusterer().build(scene.schedule.seed);
     assert_eq!(sys.name(), "cluster_kmeans");
     let p = params_line(&sys.params());
     for want in [
@@ -259,7 +260,7 @@ fn one_ron_line_switches_to_kmeans_with_defaults() {
         Assets::Dir(".".into()),
     )
     .expect("parses");
-    let p = params_line(&scene.schedule.clusterer.build(scene.schedule.seed).params());
+    let p = params_line(&scene.schedule.clusterer().build(scene.schedule.seed).params());
     for want in ["k=8", "max_iterations=7", "seed=9", "init=PlusPlus", "luminance=Log", "radiance=PerFrame", "accelerate=false"] {
         assert!(p.contains(want), "`{want}` missing from `{p}`");
     }

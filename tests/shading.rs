@@ -36,8 +36,8 @@ fn white_furnace_sphere_reflects_its_albedo() {
         schedule: (seed: 4, sampler: Importance(samples: 16384, xi: Stratified), clusterer: PerFrame))"#;
     let (mut world, mut res) = prepare(text, "furnace");
     let sched = res.scene.schedule.clone();
-    let mut sampler = sched.sampler.build(sched.seed);
-    let mut clusterer = sched.clusterer.build(sched.seed);
+    let mut sampler = sched.sampler().build(sched.seed);
+    let mut clusterer = sched.clusterer().build(sched.seed);
     run(&mut world, &mut res, &mut [sampler.as_mut(), clusterer.as_mut(), &mut ActivateLights]);
     shade(&mut world, &mut res, true);
     let gb = res.gbuffer.as_ref().unwrap();
@@ -195,8 +195,8 @@ fn beam_culling_of_shadow_bundles_changes_no_pixel() {
     let dir = temp_dir("beam");
     let (mut world, mut res) = world_for(scene, &dir);
     let sched = res.scene.schedule.clone();
-    let mut sampler = sched.sampler.build(sched.seed);
-    let mut clusterer = sched.clusterer.build(sched.seed);
+    let mut sampler = sched.sampler().build(sched.seed);
+    let mut clusterer = sched.clusterer().build(sched.seed);
     run(
         &mut world,
         &mut res,
@@ -237,8 +237,8 @@ fn pixel_samples_box_filter_a_pixel_to_its_coverage() {
     let render = |n: u32| {
         let (mut world, mut res) = prepare(&scene(n), &format!("edge-{n}"));
         let sched = res.scene.schedule.clone();
-        let mut sampler = sched.sampler.build(sched.seed);
-        let mut clusterer = sched.clusterer.build(sched.seed);
+        let mut sampler = sched.sampler().build(sched.seed);
+        let mut clusterer = sched.clusterer().build(sched.seed);
         run(&mut world, &mut res, &mut [sampler.as_mut(), clusterer.as_mut(), &mut ActivateLights]);
         shade(&mut world, &mut res, false);
         let gb = res.gbuffer.as_ref().unwrap();

@@ -128,10 +128,10 @@ impl Estimate {
         let reuse = lights
             && scene.schedule.shading.reads_visibility_masks()
             && scene.run.reuse_visibility
-            && (scene.run.lights.is_some() || scene.schedule.clusterer.lights_persist());
+            && (scene.run.lights.is_some() || scene.schedule.clusterer().lights_persist());
         if reuse && sampled {
             // At most every light alive at once: the bound, whatever lifetimes the clustering finds.
-            let n = scene.schedule.clusterer.lights_made(scene.frame_count, scene.schedule.sampler.samples_per_frame(), 1.0) as u64;
+            let n = scene.schedule.clusterer().lights_made(scene.frame_count, scene.schedule.sampler().samples_per_frame(), 1.0) as u64;
             let s = scene.camera.pixel_samples.max(1).isqrt() as u64;
             let words = (w * s).div_ceil(8) * (h * s).div_ceil(8);
             terms.push(Term {
@@ -141,11 +141,11 @@ impl Estimate {
             });
         }
         if sampled {
-            let n = scene.frame_count as u64 * scene.schedule.sampler.samples_per_frame() as u64;
+            let n = scene.frame_count as u64 * scene.schedule.sampler().samples_per_frame() as u64;
             let light = (size_of::<Light>() + size_of::<Lifetime>()) as u64;
             let per = size_of::<Sample>() as u64
                 + light
-                + if scene.schedule.clusterer.lights_persist() { CLUSTERING_BYTES_PER_SAMPLE } else { 0 };
+                + if scene.schedule.clusterer().lights_persist() { CLUSTERING_BYTES_PER_SAMPLE } else { 0 };
             terms.push(Term {
                 what: format!("samples and lights ({n} samples, {per} bytes each)"),
                 bytes: n * per,

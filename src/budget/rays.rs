@@ -109,7 +109,8 @@ pub fn estimate_rays(scene: &Scene) -> Result<RayEstimate> {
     }
     let frames = scene.run.frames.clone();
     let rendered = (frames.end - frames.start) as f64;
-    let persistent = scene.run.lights.is_some() || (scene.schedule.clusterer.lights_persist() && !scene.schedule.clusterer.lights_move());
+    let persistent =
+        scene.run.lights.is_some() || (scene.schedule.clusterer().lights_persist() && !scene.schedule.clusterer().lights_move());
     let reuse = shading.reads_visibility_masks() && persistent && scene.run.reuse_visibility;
     if shading.uses_lights() {
         if scene.run.lights.is_some() {
@@ -131,11 +132,12 @@ pub fn estimate_rays(scene: &Scene) -> Result<RayEstimate> {
     }
     // The probe: environment, meshes, BVH, primary hits and the sampler at a small budget.
     let mut probe = scene.clone();
-    probe.schedule.sampler = scene.schedule.sampler.with_samples_per_frame(PROBE_SAMPLES.min(scene.schedule.sampler.samples_per_frame()));
+    probe.schedule.sampler_config =
+        Some(scene.schedule.sampler().with_samples_per_frame(PROBE_SAMPLES.min(scene.schedule.sampler().samples_per_frame())));
     let mut world = World::new();
     let mut res = Resources::new(Arc::new(probe.clone()), std::env::temp_dir());
     let mut systems: Vec<Box<dyn System>> = vec![Box::new(LoadEnvironment { all_frames: true }), Box::new(LoadGeometry)];
-    systems.push(probe.schedule.sampler.build(probe.schedule.seed));
+    systems.push(probe.schedule.sampler().build(probe.schedule.seed));
     systems.push(Box::new(shading::BuildBvh));
     systems.push(Box::new(shading::TracePrimary));
     for s in &mut systems {
@@ -171,16 +173,16 @@ pub fn estimate_rays(scene: &Scene) -> Result<RayEstimate> {
     }
     let probe_dirs: Vec<Vec3A> = samples.iter().step_by(step).map(|s| Vec3A::from(s.dir)).collect();
     let mean = |lit_box: bool| probe_dirs.iter().map(|&d| cost(&blocks, accel, d, lit_box) as f64).sum::<f64>() / probe_dirs.len() as f64;
-    let sampler_n = scene.schedule.sampler.samples_per_frame();
+    let sampler_n = scene.schedule.sampler().samples_per_frame();
     let kept = n as f64 / (PROBE_SAMPLES.min(sampler_n) as f64 * if reuse { scene.frame_count } else { frames.end - frames.start } as f64);
     if reuse {
-        let lights = scene.schedule.clusterer.lights_made(scene.frame_count, sampler_n, kept);
+        let lights = scene.schedule.clusterer().lights_made(scene.frame_count, sampler_n, kept);
         return Ok(RayEstimate::known(
             lights * mean(true),
             format!("{lights:.0} lights, each traced once at birth; rays per light from {} sampled directions", probe_dirs.len()),
         ));
     }
-    let per_frame = scene.schedule.clusterer.lights_made(1, sampler_n, kept);
+    let per_frame = scene.schedule.clusterer().lights_made(1, sampler_n, kept);
     Ok(RayEstimate::known(
         per_frame * rendered * mean(false),
         format!("{per_frame:.1} lights per frame over {rendered} frames; rays per light from {} sampled directions", probe_dirs.len()),

@@ -36,14 +36,19 @@ pub(super) fn reference_run(
     s.run.frames = 0..scene.frame_count;
     s.run.scoring = Scoring::Record { previews: shown.to_vec() };
     s.output.formats.clear();
-    if opts.progress {
-        eprintln!("compare: reference ({} spp, {} frames)", params.config.spp, scene.frame_count);
-    }
     let cache = ReferenceCache::new(dir.clone(), opts.no_cache);
     let played = app::play(
         s,
-        &PlayOptions { out: Some(out_dir.join("reference")), progress: opts.progress, truth: None, reference_cache: Some(cache) },
+        &PlayOptions {
+            out: Some(out_dir.join("reference")),
+            progress: opts.progress,
+            truth: None,
+            reference_cache: Some(cache),
+            label: Some(format!("reference ({} spp)", params.config.spp)),
+            after_seconds: None,
+        },
     )?;
+    crate::interrupt::note_complete(format!("the reference's {} frames are cached in {}", scene.frame_count, dir.display()));
     let mut res = played.resources;
     let truth = res.truth.take().ok_or_else(|| fail("the reference run recorded nothing"))?;
     let log = res.reference_cache.take().map(|c| c.log).unwrap_or_default();

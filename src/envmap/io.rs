@@ -101,7 +101,7 @@ fn check_size(path: &Path, w: usize, h: usize, max_texels: u64) -> Result<()> {
     if n > max_texels {
         return Err(Error::image(
             path,
-            format!("{w}×{h} = {n} texels exceeds the limit of {max_texels} (set `max_texels` in the environment to raise it)"),
+            format!("{w}×{h} = {n} texels exceeds the limit of {max_texels} (raise `input.max_texels` in the scene file to accept it)"),
         ));
     }
     Ok(())

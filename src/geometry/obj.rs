@@ -10,6 +10,27 @@ use std::path::Path;
 /// Albedo of faces with no material.
 pub const DEFAULT_ALBEDO: Vec3 = Vec3::splat(0.8);
 
+/// The MTL files the OBJ `path` names (`mtllib` lines), relative to the scene like `path`.
+pub fn material_files(assets: &Assets, path: &str) -> Result<Vec<String>> {
+    let text = String::from_utf8_lossy(&assets.read(path)?).into_owned();
+    let base = Path::new(path).parent().unwrap_or(Path::new(""));
+    Ok(text
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("mtllib "))
+        .map(|name| base.join(name.trim()).to_string_lossy().into_owned())
+        .collect())
+}
+
+/// The MTL files the OBJ `path` names that cannot be read (their faces get
+/// [`DEFAULT_ALBEDO`]), as shown in messages.
+pub fn missing_material_files(assets: &Assets, path: &str) -> Result<Vec<String>> {
+    Ok(material_files(assets, path)?
+        .into_iter()
+        .filter(|m| assets.check(m).is_err())
+        .map(|m| assets.display_path(&m).display().to_string())
+        .collect())
+}
+
 /// Load `path` (relative to the scene) as one mesh: positions scaled by `scale` then
 /// translated; albedo from `albedo`, else the face's MTL `Kd` (clamped to [0, 1]), else
 /// [`DEFAULT_ALBEDO`]. With `smooth`, the file's vertex normals become shading normals.

@@ -426,22 +426,49 @@ pub struct ScheduleConfig {
     /// Seed of every random stream.
     #[serde(default)]
     pub seed: u64,
-    /// How each frame's environment is sampled.
-    pub sampler: SamplerConfig,
-    /// How samples become lights.
-    pub clusterer: ClustererConfig,
+    /// How each frame's environment is sampled; required for a shading that uses lights,
+    /// optional (unused) for `Reference`. Read it with [`ScheduleConfig::sampler`].
+    #[serde(default, skip_serializing_if = "Option::is_none", rename = "sampler")]
+    pub sampler_config: Option<SamplerConfig>,
+    /// How samples become lights; required for a shading that uses lights, optional
+    /// (unused) for `Reference`. Read it with [`ScheduleConfig::clusterer`].
+    #[serde(default, skip_serializing_if = "Option::is_none", rename = "clusterer")]
+    pub clusterer_config: Option<ClustererConfig>,
     /// How frames are shaded.
     #[serde(default)]
     pub shading: ShadingConfig,
 }
 
+/// The sampler of a schedule that names none (a `Reference`, which draws no lights): what
+/// the plan's shadow-ray probe draws its directions with.
+static NO_SAMPLER: std::sync::LazyLock<SamplerConfig> = std::sync::LazyLock::new(|| {
+    SamplerConfig::Importance(crate::systems::sampling::Draw {
+        samples: 64,
+        xi: crate::systems::sampling::XiPattern::Independent,
+        same_every_frame: false,
+    })
+});
+
 impl ScheduleConfig {
+    /// The sampler; for a schedule that names none (validation allows that only where the
+    /// shading uses no lights), 64 importance samples per frame, which only the plan's
+    /// shadow-ray probe uses.
+    pub fn sampler(&self) -> &SamplerConfig {
+        self.sampler_config.as_ref().unwrap_or(&NO_SAMPLER)
+    }
+
+    /// The clusterer; `PerFrame` for a schedule that names none (where the shading uses no
+    /// lights, nothing clusters).
+    pub fn clusterer(&self) -> &ClustererConfig {
+        self.clusterer_config.as_ref().unwrap_or(&ClustererConfig::PerFrame)
+    }
+
     /// True when a run of this schedule depends on its `seed`, as its families say: the
     /// shader's own random numbers, and, when the run draws its lights (`draws_lights`, see
     /// [`crate::systems::draws_lights`]), the sampler's and the clusterer's. A schedule for
     /// which this is false renders the same frames whatever the seed.
     pub fn uses_seed(&self, draws_lights: bool) -> bool {
-        self.shading.uses_seed() || (draws_lights && (self.sampler.uses_seed() || self.clusterer.uses_seed()))
+        self.shading.uses_seed() || (draws_lights && (self.sampler().uses_seed() || self.clusterer().uses_seed()))
     }
 }
 

@@ -42,6 +42,27 @@ impl Assets {
         }
     }
 
+    /// Check that the file `rel` exists, is a file and can be opened, without reading it.
+    pub fn check(&self, rel: &str) -> Result<()> {
+        match self {
+            Assets::Dir(d) => {
+                let p = d.join(rel);
+                check_file(&p)
+            }
+            Assets::Embedded => {
+                let key = rel.trim_start_matches("./");
+                if EMBEDDED_ASSETS.iter().any(|(k, _)| *k == key) {
+                    Ok(())
+                } else {
+                    Err(Error::io(
+                        self.display_path(rel),
+                        std::io::Error::new(std::io::ErrorKind::NotFound, "not among the built-in assets"),
+                    ))
+                }
+            }
+        }
+    }
+
     /// Read the file `rel`.
     pub fn read(&self, rel: &str) -> Result<Vec<u8>> {
         match self {
@@ -56,6 +77,16 @@ impl Assets {
                 })
             }
         }
+    }
+}
+
+/// Check that `path` is a file that can be opened for reading (a folder is not).
+fn check_file(path: &Path) -> Result<()> {
+    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    match f.metadata() {
+        Ok(m) if m.is_dir() => Err(Error::io(path, std::io::Error::new(std::io::ErrorKind::InvalidInput, "is a folder, not a file"))),
+        Ok(_) => Ok(()),
+        Err(e) => Err(Error::io(path, e)),
     }
 }
 
@@ -130,13 +161,54 @@ pub enum Scoring {
     },
 }
 
+/// A range of frames as given on the command line: `A..B` (B exclusive), `A..` (to the
+/// last frame) or `..B` (from frame 0).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FrameRange {
+    /// First frame (0 when left out).
+    pub start: u32,
+    /// End, exclusive; `None`: the scene's frame count.
+    pub end: Option<u32>,
+}
+
+impl FrameRange {
+    /// Parse `A..B`, `A..` or `..B`.
+    pub fn parse(s: &str) -> std::result::Result<FrameRange, String> {
+        let (a, b) = s.split_once("..").ok_or_else(|| format!("`{s}` is not a range: write A..B (B exclusive), A.. or ..B"))?;
+        let num = |x: &str| x.trim().parse::<u32>().map_err(|e| format!("`{s}`: `{x}` is not a frame number ({e})"));
+        let start = if a.trim().is_empty() { 0 } else { num(a)? };
+        let end = if b.trim().is_empty() { None } else { Some(num(b)?) };
+        Ok(FrameRange { start, end })
+    }
+
+    /// The frames of a scene of `count` frames.
+    pub fn resolve(&self, count: u32) -> Range<u32> {
+        self.start..self.end.unwrap_or(count)
+    }
+}
+
+impl std::fmt::Display for FrameRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.end {
+            Some(e) => write!(f, "{}..{e}", self.start),
+            None => write!(f, "{}..", self.start),
+        }
+    }
+}
+
+impl From<Range<u32>> for FrameRange {
+    fn from(r: Range<u32>) -> Self {
+        FrameRange { start: r.start, end: Some(r.end) }
+    }
+}
+
 /// Command-line choices, applied to a scene once by [`Scene::resolve`].
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Overrides {
     /// `--variant NAME` (`default` is the file's schedule, `reference` the ground truth).
     pub variant: Option<String>,
-    /// `--frames A..B`.
-    pub frames: Option<Range<u32>>,
+    /// `--frames A..B`, `A..` or `..B`.
+    pub frames: Option<FrameRange>,
     /// `--lights FILE`.
     pub lights: Option<PathBuf>,
     /// `--no-reuse`.
@@ -162,7 +234,8 @@ impl Scene {
 
     /// Parse and validate scene text; `path` names it in errors.
     pub fn parse(text: &str, path: &Path, assets: Assets) -> Result<Scene> {
-        let file: SceneFile = parse_ron(text).map_err(|e| Error::SceneSyntax { path: path.to_path_buf(), message: e.to_string() })?;
+        let file: SceneFile =
+            parse_ron(text).map_err(|e| Error::SceneSyntax { path: path.to_path_buf(), message: with_hint(e.to_string(), text) })?;
         validate::validate(&file).map_err(|(field, message)| Error::value(path, field, message))?;
         let frame_count = file.environment.frame_count();
         let mut reference = None;
@@ -213,25 +286,65 @@ impl Scene {
         if let Some(v) = &o.variant {
             s = s.with_variant(v)?;
         }
-        if let Some(frames) = &o.frames {
-            if frames.start >= frames.end || frames.end > s.frame_count {
-                return Err(Error::value(
-                    &s.path,
-                    "--frames",
-                    format!("range {}..{} is empty or outside the VEM's 0..{}", frames.start, frames.end, s.frame_count),
-                ));
+        if let Some(given) = &o.frames {
+            let frames = given.resolve(s.frame_count);
+            let n = s.frame_count;
+            let has = format!("the scene has {n} frame{} (0..{n}, B exclusive)", if n == 1 { "" } else { "s" });
+            let problem = if frames.start >= frames.end {
+                Some(format!("the range is empty; {has}"))
+            } else if frames.end > n {
+                Some(format!("the range ends past the last frame; {has}"))
+            } else {
+                None
+            };
+            if let Some(message) = problem {
+                return Err(Error::Flag { path: s.path.clone(), flag: format!("--frames {given}"), message });
             }
-            s.run.frames = frames.clone();
+            s.run.frames = frames;
         }
         if let Some(l) = &o.lights {
             if !s.schedule.shading.uses_lights() {
-                return Err(Error::value(&s.path, "--lights", "the selected schedule's shading does not use lights (it is a Reference)"));
+                return Err(Error::Flag {
+                    path: s.path.clone(),
+                    flag: format!("--lights {}", l.display()),
+                    message: "the selected schedule's shading does not use lights (it is a Reference)".into(),
+                });
             }
             s.run.lights = Some(l.clone());
         }
         s.run.reuse_visibility = !o.no_reuse;
         s.run.force = o.force;
         Ok(s)
+    }
+
+    /// Check that every file the run reads exists and can be opened, without loading pixels
+    /// or meshes: OBJ files, the environment's files (every file of a sequence), the light
+    /// file. Returns warnings for what the run can do without (an OBJ's missing MTL file).
+    pub fn check_inputs(&self) -> Result<Vec<String>> {
+        let mut warnings = Vec::new();
+        for g in &self.geometry {
+            if let GeometryConfig::Obj { path, albedo, .. } = g {
+                self.assets.check(path)?;
+                if albedo.is_none() {
+                    for m in crate::geometry::obj::missing_material_files(&self.assets, path)? {
+                        warnings.push(format!("{m} (named by {path}) cannot be read: its faces get the default albedo 0.8"));
+                    }
+                }
+            }
+        }
+        match &self.environment {
+            EnvironmentConfig::Sequence { pattern, start, end, .. } => {
+                for n in *start..=*end {
+                    self.assets.check(&crate::envmap::source::pattern_path(pattern, n))?;
+                }
+            }
+            EnvironmentConfig::Static { path, .. } | EnvironmentConfig::Rotating { path, .. } => self.assets.check(path)?,
+            EnvironmentConfig::SunSky { .. } | EnvironmentConfig::Constant { .. } => {}
+        }
+        if let Some(l) = &self.run.lights {
+            check_file(l)?;
+        }
+        Ok(warnings)
     }
 
     /// Select a named schedule: `default` (the file's `schedule`), a variant, or
@@ -263,6 +376,25 @@ impl Scene {
     }
 }
 
+/// ron's message with a hint where ron's own words do not say what to write: an optional
+/// field (`Option`) takes `Some(value)` (ron says only "Expected option").
+fn with_hint(message: String, text: &str) -> String {
+    if !message.contains("Expected option") {
+        return message;
+    }
+    // The value ron stopped at, from its `line:col` position, for the example.
+    let value = message
+        .split(':')
+        .take(2)
+        .map(|n| n.trim().split('-').next().and_then(|d| d.parse::<usize>().ok()))
+        .collect::<Option<Vec<_>>>()
+        .and_then(|lc| text.lines().nth(lc[0].checked_sub(1)?).map(|l| l.chars().skip(lc[1].saturating_sub(1)).collect::<String>()))
+        .map(|rest| rest.split([',', ')', '\n']).next().unwrap_or("").trim().to_string())
+        .filter(|v| !v.is_empty());
+    let example = value.map_or("Some(value)".to_string(), |v| format!("Some({v})"));
+    format!("{message} (this field is optional: write `{example}`, or leave the field out for none)")
+}
+
 /// Parse RON scene text with the extension that lets a family's config be written
 /// `Importance(samples: 64)` (a newtype variant around the system's parameter struct,
 /// written like a struct variant).
@@ -275,6 +407,11 @@ pub fn to_ron<T: serde::Serialize>(value: &T) -> String {
     ron_options().to_string(value).unwrap_or_default()
 }
 
+/// `UNWRAP_VARIANT_NEWTYPES` (see [`parse_ron`]) and `IMPLICIT_SOME`: an optional field
+/// takes its value as is (`dir: "rendered"`, `sampler: Importance(..)`) as well as
+/// `Some(..)`.
 fn ron_options() -> ron::Options {
-    ron::Options::default().with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
+    ron::Options::default()
+        .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
+        .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
 }

@@ -250,7 +250,19 @@ fn environment(e: &EnvironmentConfig) -> Result<(), Invalid> {
 }
 
 fn schedule(field: &str, s: &ScheduleConfig, frames: u64) -> Result<(), Invalid> {
-    s.sampler.validate(&format!("{field}.sampler"), frames)?;
-    s.clusterer.validate(&format!("{field}.clusterer"))?;
+    for (name, given) in [("sampler", s.sampler_config.is_some()), ("clusterer", s.clusterer_config.is_some())] {
+        if !given && s.shading.uses_lights() {
+            return fail(
+                format!("{field}.{name}"),
+                format!("missing: a shading that uses lights needs a `{name}` (only `Reference` shading goes without)"),
+            );
+        }
+    }
+    if let Some(sampler) = &s.sampler_config {
+        sampler.validate(&format!("{field}.sampler"), frames)?;
+    }
+    if let Some(clusterer) = &s.clusterer_config {
+        clusterer.validate(&format!("{field}.clusterer"))?;
+    }
     s.shading.validate(&format!("{field}.shading"))
 }

@@ -27,13 +27,27 @@ impl System for LoadGeometry {
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let scene = res.scene.clone();
         let (mut triangles, mut dropped) = (0, 0);
+        // A missing MTL is not fatal (its faces get the default albedo) but is said, on
+        // stderr and in run.json, unless the scene overrides the albedo anyway.
+        let mut missing_mtl = Vec::new();
+        for g in &scene.geometry {
+            if let crate::scene::GeometryConfig::Obj { path, albedo: None, .. } = g {
+                for m in geometry::obj::missing_material_files(&scene.assets, path)? {
+                    eprintln!("warning: {m} (named by {path}) cannot be read: its faces get the default albedo 0.8");
+                    missing_mtl.push(m);
+                }
+            }
+        }
         for (k, g) in scene.geometry.iter().enumerate() {
             let (mesh, d) = geometry::load(g, &scene.assets)?;
             triangles += mesh.len();
             dropped += d;
             world.spawn((MeshInstance { index: k as u32, mesh: Arc::new(mesh) },));
         }
-        res.reports.insert(self.name().into(), serde_json::json!({ "triangles": triangles, "degenerate_dropped": dropped }));
+        res.reports.insert(
+            self.name().into(),
+            serde_json::json!({ "triangles": triangles, "degenerate_dropped": dropped, "missing_mtl": missing_mtl }),
+        );
         Ok(())
     }
 }

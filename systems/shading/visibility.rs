@@ -43,7 +43,11 @@ impl System for CacheVisibility {
         let cache = res.visibility.get_or_insert_with(VisibilityCache::default);
         let live: std::collections::HashSet<u32> = res.active.ids.iter().copied().collect();
         cache.masks.retain(|id, _| live.contains(id));
+        cache.mask_rays.retain(|id, _| live.contains(id));
         let new: Vec<usize> = (0..res.active.len()).filter(|&j| !cache.masks.contains_key(&res.active.ids[j])).collect();
+        // The lights alive before this frame reuse their masks: the rays a fresh trace of
+        // them would cost (the same cull applies) are avoided.
+        let reused: u64 = cache.mask_rays.values().sum();
         let (w, h) = (gbuffer.width, gbuffer.height);
         let words = VisibilityCache::words(w, h);
         // Work items are (new light, run of words), so a frame with only a few new lights
@@ -95,7 +99,9 @@ impl System for CacheVisibility {
             mask.try_reserve_exact(words).map_err(|_| Error::OutOfMemory { bytes: 8 * words as u64, what: "a visibility mask".into() })?;
             mask.extend(chunk.iter().flat_map(|(block, _)| block.iter().copied()));
             cache.masks.insert(res.active.ids[new[n]], mask);
+            cache.mask_rays.insert(res.active.ids[new[n]], chunk.iter().map(|(_, r)| r).sum());
         }
+        res.stats.shadow_rays_reused.push(reused);
         cache.peak_masks = cache.peak_masks.max(cache.masks.len());
         let peak_bytes = cache.peak_masks * words * 8;
         res.reports.insert(self.name().into(), serde_json::json!({ "peak_live_masks": cache.peak_masks, "peak_mask_bytes": peak_bytes }));
