@@ -35,10 +35,13 @@
 //! **Outputs** in `<out>/`: `report.md`, `report.csv` (one row per variant),
 //! `report-frames.csv` (one row per variant and frame), `report.json` (both),
 //! `error_vs_time.png`/`.svg`, `inconsistency.png`/`.svg` (both with the intervals as error
-//! bars and bands), `preview_NNNN.png` (reference | each variant's run 0, for a few frames).
+//! bars and bands), `preview_NNNN.png` (reference | each variant's run 0, for a few frames),
+//! `compare.gif` (every frame: reference | each method's run 0, with its difference from
+//! the reference below; see [`animation`]).
 //! Metrics are those of [`crate::systems::metrics`].
 
-mod plot;
+pub mod animation;
+pub mod plot;
 mod reference;
 mod report;
 
@@ -406,6 +409,8 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
     };
     let mut variants = Vec::new();
     let mut previews: Vec<(String, Vec<Vec<Vec3>>)> = vec![("reference".into(), truth.previews.iter().map(|p| p.1.clone()).collect())];
+    // Every frame of each method's run 0, shrunk, for the animated strips.
+    let mut thumbs: Vec<(String, Vec<crate::scoring::Thumb>)> = Vec::new();
     for (k, name) in methods.iter().enumerate() {
         let s = scene.clone().with_variant(name)?;
         let uses_seed = crate::systems::uses_seed(&s);
@@ -422,9 +427,10 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
                 eprintln!("compare: variant `{name}` ({}/{}){seeds}", k + 1, methods.len());
             }
             let run_dir = if i == 0 { dir.clone() } else { dir.join(format!("seed-{i}")) };
-            let (run, shots) = run_method(&s, i, run_dir, &truth, opts, &shown)?;
+            let (run, shots, frames) = run_method(&s, i, run_dir, &truth, opts, &shown)?;
             if i == 0 {
                 previews.push((name.clone(), shots));
+                thumbs.push((name.clone(), frames));
             }
             runs.push(run);
         }
@@ -462,7 +468,8 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
         variants,
         files: Vec::new(),
     };
-    report::write_all(&mut report, &shown, &previews)?;
+    let animation = report::Animation { reference: &truth.thumbs, methods: &thumbs, delay_ms: scene.output.gif_delay_ms };
+    report::write_all(&mut report, &shown, &previews, &animation)?;
     Ok(report)
 }
 
@@ -580,7 +587,7 @@ fn run_method(
     truth: &Arc<GroundTruth>,
     opts: &CompareOptions,
     shown: &[u32],
-) -> Result<(VariantRun, Vec<Vec<Vec3>>)> {
+) -> Result<(VariantRun, Vec<Vec<Vec3>>, Vec<crate::scoring::Thumb>)> {
     let name = s.variant.clone();
     let mut s = s.clone();
     s.schedule.seed = run_seed(s.schedule.seed, index);
@@ -624,6 +631,7 @@ fn run_method(
         })
         .collect();
     let shots = r.score_previews.into_iter().map(|p| p.1).collect();
+    let thumbs = r.score_thumbs;
     let f = per_frame.len().max(1) as f64;
     let mean = |g: &dyn Fn(&VariantFrame) -> f64| per_frame.iter().map(g).sum::<f64>() / f;
     let pairs: Vec<[f64; 2]> = per_frame.iter().filter_map(|r| r.e).collect();
@@ -653,5 +661,5 @@ fn run_method(
         reports,
         per_frame,
     };
-    Ok((run, shots))
+    Ok((run, shots, thumbs))
 }

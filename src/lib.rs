@@ -34,6 +34,7 @@ pub mod components;
 pub mod envmap;
 pub mod error;
 pub mod export;
+pub mod figure;
 pub mod geometry;
 pub mod io;
 pub mod resources;

@@ -57,6 +57,8 @@ pub struct Resources {
     pub scores: Vec<FrameScore>,
     /// `(frame, linear RGB)` of the rendered preview frames (`measure`).
     pub score_previews: Vec<(u32, Vec<Vec3>)>,
+    /// Every rendered frame shrunk, in frame order (`measure`), for `compare`'s animation.
+    pub score_thumbs: Vec<crate::scoring::Thumb>,
     /// Where long systems report what they are doing (a progress line), when someone shows it.
     pub progress: Option<Progress>,
 }
@@ -90,6 +92,7 @@ impl Resources {
             truth: None,
             scores: Vec::new(),
             score_previews: Vec::new(),
+            score_thumbs: Vec::new(),
             progress: None,
             scene,
         }

@@ -109,6 +109,8 @@ pub struct GroundTruth {
     pub noise: Vec<ReferenceNoise>,
     /// `(frame, linear RGB)` of the preview frames.
     pub previews: Vec<(u32, Vec<Vec3>)>,
+    /// Every frame shrunk, in frame order, for `compare`'s animated strip.
+    pub thumbs: Vec<Thumb>,
 }
 
 /// The reference's own noise in one frame, from its half-sample difference `D`.
@@ -134,4 +136,50 @@ pub struct FrameScore {
     pub e: Option<[f64; 2]>,
     /// Brightness ratio over the pixels that see geometry.
     pub brightness: f64,
+}
+
+/// The widest a [`Thumb`] is, pixels: `compare`'s animation keeps one per frame of every
+/// method, so they are kept small.
+pub const THUMB_MAX_WIDTH: usize = 160;
+
+/// One frame shrunk for `compare`'s animated strip: the linear image box-filtered by the
+/// smallest whole factor that makes it at most [`THUMB_MAX_WIDTH`] wide, then exposed and
+/// tone-mapped as the scene's previews are and encoded as 8-bit sRGB (RGB, row-major).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Thumb {
+    /// Frame.
+    pub frame: u32,
+    /// Width, pixels.
+    pub width: usize,
+    /// Height, pixels.
+    pub height: usize,
+    /// 8-bit sRGB, 3 bytes per pixel.
+    pub rgb: Vec<u8>,
+}
+
+impl Thumb {
+    /// Frame `frame`'s linear image `img` (`width × height`, row-major) shrunk, with the
+    /// preview look (`exposure` in stops, `tone_map`).
+    pub fn of(frame: u32, img: &[Vec3], width: usize, height: usize, exposure: f32, tone_map: crate::color::ToneMap) -> Thumb {
+        let f = width.div_ceil(THUMB_MAX_WIDTH).max(1);
+        let (tw, th) = ((width / f).max(1), (height / f).max(1));
+        let mut rgb = Vec::with_capacity(tw * th * 3);
+        for y in 0..th {
+            for x in 0..tw {
+                // The mean of the f × f block, in linear light (clipped at the image's edge).
+                let mut sum = Vec3::ZERO;
+                let mut n = 0.0;
+                for yy in y * f..((y + 1) * f).min(height) {
+                    for xx in x * f..((x + 1) * f).min(width) {
+                        if let Some(c) = img.get(yy * width + xx) {
+                            sum += *c;
+                            n += 1.0;
+                        }
+                    }
+                }
+                rgb.extend(crate::color::to_srgb8(sum / f32::max(n, 1.0), exposure, tone_map));
+            }
+        }
+        Thumb { frame, width: tw, height: th, rgb }
+    }
 }

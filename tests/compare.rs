@@ -4,6 +4,7 @@
 //! reports intervals; `--reference-frames` scores against EXR frames made elsewhere.
 
 use crate::common::{scene_in, temp_dir};
+use dibl_ecs::compare::{animation, plot};
 use dibl_ecs::compare::{compare, CompareOptions, CompareReport, Interval, ReferenceSource, VariantRun, VariantSummary};
 use dibl_ecs::envmap::io::write_exr;
 use dibl_ecs::scene::{Assets, Overrides, Scene};
@@ -87,7 +88,12 @@ fn compare_writes_every_file_with_finite_numbers_and_caches_the_reference() {
     assert!(md.contains("n = 1, no interval") && !md.contains(" ± "), "one seed: no interval is printed\n{md}");
     assert_eq!(std::fs::read_to_string(out.join("report-frames.csv")).unwrap().lines().count(), 1 + 6 * 4 + 4);
     let strip = image::open(out.join("preview_0003.png")).unwrap();
-    assert_eq!((strip.width(), strip.height()), (4 * 24 + 3 * 4, 2 * (16 + 22) + 4), "7 tiles, four per row");
+    // 7 tiles, four per row, the 24×16 images scaled ×6 (to at least 128 px wide).
+    assert!(strip.width() >= 4 * 144 + 3 * 4 && strip.height() > 2 * 96, "{}×{}", strip.width(), strip.height());
+    for f in ["compare.gif", "compare-2.gif"] {
+        assert!(report.files.contains(&out.join(f)), "{f} not listed (six methods, four per GIF)");
+    }
+    check_figure_colours(&report);
     assert!(image::open(out.join("error_vs_time.png")).unwrap().width() > 100);
     // Methods are scored in memory: no frame files unless asked for.
     assert!(!out.join("default").join("frames").exists(), "compare wrote frames nobody asked for");
@@ -396,4 +402,213 @@ fn bundled_scene_compares() {
     println!("{}", dibl_ecs::compare::summary(&report));
     println!("wall time {:.1} s", t0.elapsed().as_secs_f64());
     assert!(report.variants.iter().all(|v| v.e.iter().all(|e| e.mean.is_finite())));
+}
+
+/// The colour next to `name` in a figure's legend (drawn last, in the column right of the
+/// plots): the first colour other than black in the three elements before its text.
+fn legend_colour(svg: &str, name: &str) -> String {
+    let lines: Vec<&str> = svg.lines().collect();
+    let at = lines.iter().rposition(|l| l.trim() == name).unwrap_or_else(|| panic!("`{name}` not in the legend"));
+    for l in lines[at.saturating_sub(4)..at].iter().rev() {
+        for key in ["fill=\"#", "stroke=\"#"] {
+            if let Some(i) = l.find(key) {
+                let c = &l[i + key.len()..i + key.len() + 6];
+                if c != "000000" && c != "FFFFFF" {
+                    return c.to_string();
+                }
+            }
+        }
+    }
+    panic!("no colour before `{name}`'s legend entry");
+}
+
+/// One colour per variant in every figure: the legend colours of both SVGs are the ones
+/// `variant_colours` assigns, all distinct, and each variant's point is drawn in it.
+fn check_figure_colours(report: &CompareReport) {
+    let colours = plot::variant_colours(report);
+    assert_eq!(colours.len(), report.variants.len());
+    let hex: Vec<String> = colours.iter().map(|(_, c)| format!("{:02X}{:02X}{:02X}", c[0], c[1], c[2])).collect();
+    let mut distinct = hex.clone();
+    distinct.sort();
+    distinct.dedup();
+    assert_eq!(distinct.len(), hex.len(), "two variants share a colour: {hex:?}");
+    let e = std::fs::read_to_string(report.out_dir.join("error_vs_time.svg")).unwrap();
+    let i = std::fs::read_to_string(report.out_dir.join("inconsistency.svg")).unwrap();
+    for ((name, _), h) in colours.iter().zip(&hex) {
+        assert_eq!(&legend_colour(&e, name), h, "{name} in error_vs_time");
+        assert_eq!(&legend_colour(&i, name), h, "{name} in inconsistency");
+        assert!(e.matches(&format!("fill=\"#{h}\"")).count() >= 2, "{name}: its point and its legend key in #{h}");
+    }
+}
+
+/// Labels parse back to their tick, are unique and short (no float noise).
+fn check_labels(ticks: &[plot::Tick]) {
+    let mut seen = std::collections::BTreeSet::new();
+    for (x, l) in ticks {
+        let back: f64 = l.parse().unwrap_or_else(|_| panic!("label `{l}` is not a number"));
+        assert!((back - x).abs() <= 1e-12 * x.abs().max(1e-300), "`{l}` labels {x}");
+        assert!(l.len() <= 7, "`{l}`: float noise");
+        assert!(seen.insert(l.clone()), "`{l}` twice in {ticks:?}");
+    }
+}
+
+#[test]
+fn compare_axis_ticks_are_clean_at_any_range_and_never_collide() {
+    dibl_ecs::figure::register_font().unwrap();
+    for (lo, hi) in [(0.003, 0.05), (0.05, 2.5), (0.03, 2.6), (6.0, 11.0), (0.9, 1.1), (1e-3, 1e4), (0.2, 0.8), (1e-5, 1e8), (0.25, 0.35)] {
+        for pixels in [150.0, 480.0, 1200.0] {
+            let (ticks, minor) = plot::log_ticks(lo, hi, pixels, 12.0);
+            assert!(ticks.len() >= 2, "{lo}..{hi} at {pixels} px: {ticks:?}");
+            check_labels(&ticks);
+            assert!(ticks.iter().all(|t| t.0 >= lo && t.0 <= hi) && ticks.windows(2).all(|w| w[0].0 < w[1].0));
+            // Labels centred on their tick do not overlap, with a gap.
+            let pos = |x: f64| (x.ln() - lo.ln()) / (hi.ln() - lo.ln()) * pixels;
+            for w in ticks.windows(2) {
+                let (a, b) = (dibl_ecs::figure::text_size(&w[0].1, 12.0).0 as f64, dibl_ecs::figure::text_size(&w[1].1, 12.0).0 as f64);
+                if ticks.len() > 2 {
+                    assert!(
+                        pos(w[1].0) - pos(w[0].0) >= (a + b) / 2.0 + 4.0,
+                        "{lo}..{hi} at {pixels} px: {:?} collide",
+                        (&w[0].1, &w[1].1)
+                    );
+                }
+            }
+            // Unlabelled grid lines only between labelled decades, never a dense band.
+            assert!(minor.len() <= 2 * ticks.len() + 2, "{minor:?}");
+        }
+    }
+    // Few ticks where there is little room, more where there is much.
+    assert!(plot::log_ticks(1e-3, 1e4, 150.0, 12.0).0.len() < plot::log_ticks(1e-3, 1e4, 1200.0, 12.0).0.len());
+    for hi in [0.3, 0.6000000000000001, 1.0, 1e-4, 37.0, 0.0123, 5e6] {
+        let (ticks, top) = plot::linear_ticks(hi, 6);
+        check_labels(&ticks);
+        assert!(top >= hi && top <= hi * 2.6 && (3..=12).contains(&ticks.len()), "{hi}: {ticks:?} top {top}");
+        assert_eq!(ticks.last().map(|t| t.0), Some(top));
+    }
+    assert_eq!(
+        plot::linear_ticks(0.6, 6).0.iter().map(|t| t.1.as_str()).collect::<Vec<_>>(),
+        ["0", "0.1", "0.2", "0.3", "0.4", "0.5", "0.6"]
+    );
+}
+
+#[test]
+fn compare_strip_captions_fit_on_their_own_band_at_any_image_size() {
+    dibl_ecs::figure::register_font().unwrap();
+    let (w, h) = (32, 32);
+    let names = ["reference", "kmeans-frame-long-name@256", "is@16"];
+    let tiles: Vec<plot::Tile> = names
+        .iter()
+        .enumerate()
+        .map(|(k, n)| plot::Tile {
+            lines: vec![n.to_string(), format!("RMSE 0.01{k}")],
+            swatch: (k > 0).then_some([200, 30, 30]),
+            rgb: vec![128; w * h * 3],
+        })
+        .collect();
+    let (rgb, sw, sh) = plot::strip(&tiles, w, h).unwrap();
+    let lay = plot::StripLayout::of(&tiles, w, h, 4);
+    assert_eq!((sw as usize, sh as usize), lay.size(h));
+    let need = dibl_ecs::figure::text_size(names[1], plot::CAPTION_PX).0 as usize;
+    assert!(lay.cell_w >= need + 20, "cell {} px for a caption {need} px wide", lay.cell_w);
+    assert!(lay.scale * w >= plot::MIN_TILE_W, "a 32 px image is scaled up to be seen");
+    let px = |x: usize, y: usize| &rgb[(y * sw as usize + x) * 3..][..3];
+    for k in 0..tiles.len() {
+        let (x0, y0) = lay.cell(k, h);
+        // Text pixels in the band: how far right they reach, and none on the band's edges.
+        let mut right = 0;
+        for y in y0..y0 + lay.band_h {
+            for x in x0..x0 + lay.cell_w {
+                let p = px(x, y);
+                if p[0] > 120 && p[1] > 120 && p[2] > 120 {
+                    right = right.max(x - x0);
+                    assert!(
+                        x > x0 + 1 && x + 2 < x0 + lay.cell_w && y > y0 && y + 1 < y0 + lay.band_h,
+                        "tile {k}: caption clipped at ({x}, {y})"
+                    );
+                }
+            }
+        }
+        let text = dibl_ecs::figure::text_size(names[k], plot::CAPTION_PX).0 as usize;
+        assert!(right as f64 >= 0.8 * text as f64, "tile {k}: the caption reaches {right} px of {text}: cut off");
+        // The image under the band, scaled up.
+        let (cx, cy) = (x0 + lay.cell_w / 2, y0 + lay.band_h + lay.scale * h / 2);
+        assert_eq!(px(cx, cy), [128, 128, 128]);
+    }
+}
+
+const STATIC_SUN: &str = "sun_path: [(90.0, 20.0)]";
+
+#[test]
+fn compare_gif_shows_every_frame_and_flicker() {
+    use image::AnimationDecoder;
+    let dir = temp_dir("compare-gif");
+    let text = TINY.replace("sun_path: [(90.0, 20.0), (200.0, 40.0)]", STATIC_SUN);
+    assert!(text.contains(STATIC_SUN));
+    let scene = scene_in(&text, &dir);
+    let names = vec!["crn@8".to_string(), "pixel@4".to_string()];
+    let opts = CompareOptions {
+        out: Some(dir.join("out")),
+        cache: Some(dir.join("cache")),
+        previews: 1,
+        variants: Some(names.clone()),
+        ..Default::default()
+    };
+    let report = compare(&scene, &opts).unwrap_or_else(|e| panic!("{e}"));
+    let path = dir.join("out").join("compare.gif");
+    assert!(report.files.contains(&path) && !dir.join("out").join("compare-2.gif").exists());
+    let file = std::io::BufReader::new(std::fs::File::open(&path).unwrap());
+    let frames: Vec<image::RgbaImage> =
+        image::codecs::gif::GifDecoder::new(file).unwrap().into_frames().map(|f| f.unwrap().into_buffer()).collect();
+    assert_eq!(frames.len(), 4, "one GIF frame per VEM frame");
+    let cells = animation::image_cells(&report, &names, 24, 16);
+    assert_eq!((frames[0].width() as usize) >= cells.iter().map(|c| c.1[0] + c.1[2]).max().unwrap(), true);
+    // Mean absolute change of a tile between frames 0 and 1 (8-bit, over RGB).
+    let change = |label: &str| {
+        let [x, y, w, h] = cells.iter().find(|c| c.0 == label).unwrap_or_else(|| panic!("no cell {label}: {cells:?}")).1;
+        let mut sum = 0.0;
+        for yy in y..y + h {
+            for xx in x..x + w {
+                let (a, b) = (frames[0].get_pixel(xx as u32, yy as u32), frames[1].get_pixel(xx as u32, yy as u32));
+                sum += (0..3).map(|c| (a[c] as f64 - b[c] as f64).abs()).sum::<f64>() / 3.0;
+            }
+        }
+        sum / (w * h) as f64
+    };
+    // A static sky: the reference and the common-random-number method hold still, the
+    // per-pixel method with fresh samples every frame flickers, in its image and its
+    // difference from the reference.
+    let (still, crn, flicker, diff) = (change("reference"), change("crn@8"), change("pixel@4"), change("pixel@4 − ref."));
+    assert!(
+        flicker > 4.0 * still.max(crn) + 1.0 && diff > 4.0 * still + 1.0,
+        "reference {still}, crn@8 {crn}, pixel@4 {flicker} (difference {diff})"
+    );
+}
+
+#[test]
+fn compare_lights_png_is_labelled_with_a_legend_at_a_readable_size() {
+    use dibl_ecs::systems::output::panel_size;
+    assert_eq!(panel_size(128, 64), (512, 256));
+    assert_eq!(panel_size(32, 16), (512, 256));
+    assert_eq!(panel_size(600, 300), (600, 300));
+    assert_eq!(panel_size(4096, 2048), (1024, 512));
+    let dir = temp_dir("compare-lights-png");
+    let text = TINY.replace("clusterer: PerFrame),\n    variants", "clusterer: KMeans(k: 4)),\n    variants");
+    assert!(text.contains("KMeans(k: 4)),\n    variants"));
+    let scene = scene_in(&text, &dir);
+    let out = dir.join("play");
+    dibl_ecs::app::play(scene, &dibl_ecs::app::PlayOptions { out: Some(out.clone()), progress: false, truth: None, reference_cache: None })
+        .unwrap_or_else(|e| panic!("{e}"));
+    let img = image::open(out.join("lights.png")).unwrap().to_rgb8();
+    // A 32×16 map: 4 frames of 512×256 panels, each under a label band, then a legend.
+    assert!(img.width() >= 512 && img.height() >= 4 * 256 + 3 * 20, "{}×{}", img.width(), img.height());
+    let count = |c: [u8; 3], rows: std::ops::Range<u32>| {
+        rows.flat_map(|y| (0..img.width()).map(move |x| (x, y))).filter(|&(x, y)| img.get_pixel(x, y).0 == c).count()
+    };
+    // Label bands: white text on a dark band above the first panel.
+    assert!(count([255, 255, 255], 0..24) > 50, "no frame label");
+    // Persistent lights (k-means) marked in red, with rings scaled with the panel.
+    assert!(count([255, 40, 40], 24..24 + 256) > 40, "no persistent-light rings in frame 0");
+    // The legend at the bottom: a red and a green ring with black text.
+    let h = img.height();
+    assert!(count([255, 40, 40], h - 80..h) > 10 && count([40, 255, 60], h - 80..h) > 10 && count([0, 0, 0], h - 80..h) > 200, "no legend");
 }

@@ -123,6 +123,7 @@ pub(super) fn external_reference(scene: &Scene, pattern: &str, shown: &[u32]) ->
             ));
         }
         truth.intensities.push(look.both(&map.texels));
+        truth.thumbs.push(crate::scoring::Thumb::of(t, &map.texels, w, h, look.exposure, look.tone_map));
         if shown.contains(&t) {
             truth.previews.push((t, map.texels));
         }

@@ -344,8 +344,9 @@ pub(super) fn save_png(path: &Path, rgb: &[u8], w: u32, h: u32) -> Result<()> {
     })
 }
 
-/// One strip per shown frame: the reference and each variant side by side, labelled,
-/// at most four per row.
+/// One strip per shown frame: the reference and each variant side by side, each under its
+/// caption (name, with the variant's colour in the figures, and its RMSE), at most four per
+/// row.
 fn write_previews(
     r: &CompareReport,
     shown: &[u32],
@@ -353,18 +354,23 @@ fn write_previews(
     files: &mut Vec<std::path::PathBuf>,
 ) -> Result<()> {
     let (w, h) = (r.width as usize, r.height as usize);
+    let colours = plot::variant_colours(r);
     for (k, &t) in shown.iter().enumerate() {
-        let tiles: Vec<(String, Vec<u8>)> = images
+        let tiles: Vec<plot::Tile> = images
             .iter()
             .filter_map(|(name, frames)| {
                 let img = frames.get(k)?;
                 // The strip shows each variant's run 0, labelled with that run's RMSE.
                 let run0 = r.variants.iter().find(|v| &v.name == name).and_then(|v| v.runs.first());
-                let label = match run0.and_then(|run| run.per_frame.iter().find(|fr| fr.frame == t)) {
-                    Some(fr) => format!("{name}  RMSE {}", f(fr.rmse[1])),
-                    None => format!("{name}  frame {t}"),
+                let second = match run0.and_then(|run| run.per_frame.iter().find(|fr| fr.frame == t)) {
+                    Some(fr) => format!("RMSE {}", f(fr.rmse[1])),
+                    None => format!("frame {t}"),
                 };
-                Some((label, img.iter().flat_map(|&c| to_srgb8(c, r.exposure, r.tone_map)).collect()))
+                Some(plot::Tile {
+                    lines: vec![name.clone(), second],
+                    swatch: colours.iter().find(|c| &c.0 == name).map(|c| c.1),
+                    rgb: img.iter().flat_map(|&c| to_srgb8(c, r.exposure, r.tone_map)).collect(),
+                })
             })
             .collect();
         let path = r.out_dir.join(format!("preview_{t:04}.png"));
@@ -375,8 +381,18 @@ fn write_previews(
     Ok(())
 }
 
+/// What the animated strips are made of: the reference's and each method's shrunk frames.
+pub(super) struct Animation<'a> {
+    /// The reference's, every frame.
+    pub reference: &'a [crate::scoring::Thumb],
+    /// Each method's run 0, every frame, in report order.
+    pub methods: &'a [(String, Vec<crate::scoring::Thumb>)],
+    /// Delay per GIF frame, milliseconds.
+    pub delay_ms: u32,
+}
+
 /// Write every report file into `r.out_dir`, listing them in `r.files`.
-pub(super) fn write_all(r: &mut CompareReport, shown: &[u32], previews: &[(String, Vec<Vec<Vec3>>)]) -> Result<()> {
+pub(super) fn write_all(r: &mut CompareReport, shown: &[u32], previews: &[(String, Vec<Vec<Vec3>>)], animation: &Animation) -> Result<()> {
     let dir = r.out_dir.clone();
     let mut files = Vec::new();
     for (name, text) in [("report.md", summary(r)), ("report.csv", summary_csv(r)), ("report-frames.csv", frames_csv(r))] {
@@ -394,6 +410,7 @@ pub(super) fn write_all(r: &mut CompareReport, shown: &[u32], previews: &[(Strin
         files.push(p);
     }
     write_previews(r, shown, previews, &mut files)?;
+    files.extend(super::animation::write_gifs(r, animation.reference, animation.methods, animation.delay_ms)?);
     files.push(dir.join("report.json"));
     r.files = files;
     let json = serde_json::to_vec_pretty(r).map_err(|e| Error::System { system: "compare", message: e.to_string() })?;

@@ -7,7 +7,7 @@ use super::{brightness, inconsistency, FrameError, Look};
 use crate::resources::Resources;
 use crate::scene::Scene;
 use crate::schedule::{Role, System};
-use crate::scoring::FrameScore;
+use crate::scoring::{FrameScore, Thumb};
 use crate::{Error, Result};
 use hecs::World;
 
@@ -62,6 +62,8 @@ impl System for Measure {
             e: None,
             brightness: brightness(&x[0], &refs[0], Some(&truth.mask)),
         });
+        let (w, h) = (res.camera.width as usize, res.camera.height as usize);
+        res.score_thumbs.push(Thumb::of(t, &res.framebuffer, w, h, self.look.exposure, self.look.tone_map));
         if self.previews.contains(&t) {
             res.score_previews.push((t, res.framebuffer.clone()));
         }

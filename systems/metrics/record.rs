@@ -11,7 +11,7 @@ use super::{inconsistency, Look};
 use crate::resources::Resources;
 use crate::scene::Scene;
 use crate::schedule::{Role, System};
-use crate::scoring::ReferenceNoise;
+use crate::scoring::{ReferenceNoise, Thumb};
 use crate::{Error, Result};
 use glam::Vec3;
 use hecs::World;
@@ -75,6 +75,8 @@ impl System for RecordReference {
         self.prev_d = Some(d);
         truth.noise.push(ReferenceNoise { rmse, e: None });
         truth.intensities.push(self.look.both(mean));
+        let (w, h) = (res.camera.width as usize, res.camera.height as usize);
+        truth.thumbs.push(Thumb::of(t, mean, w, h, self.look.exposure, self.look.tone_map));
         if self.previews.contains(&t) {
             truth.previews.push((t, mean.clone()));
         }

@@ -16,5 +16,5 @@ mod report;
 
 pub use frames::{frame_path, WriteFrame};
 pub use gif::WriteGif;
-pub use light_figure::WriteLightFigure;
+pub use light_figure::{panel_size, WriteLightFigure, MAX_PANEL_W, MIN_PANEL_W};
 pub use report::{peak_memory_bytes, RunReport, WriteRunReport};
