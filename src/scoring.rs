@@ -158,11 +158,17 @@ pub struct Thumb {
 }
 
 impl Thumb {
+    /// The size of the thumb of a `width × height` image, pixels.
+    pub fn size(width: usize, height: usize) -> (usize, usize) {
+        let f = width.div_ceil(THUMB_MAX_WIDTH).max(1);
+        ((width / f).max(1), (height / f).max(1))
+    }
+
     /// Frame `frame`'s linear image `img` (`width × height`, row-major) shrunk, with the
     /// preview look (`exposure` in stops, `tone_map`).
     pub fn of(frame: u32, img: &[Vec3], width: usize, height: usize, exposure: f32, tone_map: crate::color::ToneMap) -> Thumb {
         let f = width.div_ceil(THUMB_MAX_WIDTH).max(1);
-        let (tw, th) = ((width / f).max(1), (height / f).max(1));
+        let (tw, th) = Thumb::size(width, height);
         let mut rgb = Vec::with_capacity(tw * th * 3);
         for y in 0..th {
             for x in 0..tw {

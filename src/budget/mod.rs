@@ -100,6 +100,13 @@ impl Estimate {
                 bytes: f * 2 * pixels * 4,
                 field: "camera.width/height",
             });
+            // Every frame shrunk for compare's animation: the reference's and this run's.
+            let (tw, th) = crate::scoring::Thumb::size(w as usize, h as usize);
+            terms.push(Term {
+                what: format!("frames shrunk for compare.gif (2 × {f} of {tw}×{th} RGB8)"),
+                bytes: 2 * f * (tw * th * 3) as u64,
+                field: "camera.width/height",
+            });
         }
         if geometry && scene.schedule.shading.samples_per_pixel().is_some() {
             // Two half-sample sums (RGB f64) per primary sample, and the estimate and its

@@ -86,7 +86,7 @@ const ONE_FRAME: [u8; 3] = [40, 255, 60];
 const LEGEND: [&str; 3] = [
     "persistent light (alive in more than one frame)",
     "one-frame light (a fresh sample of this frame)",
-    "ring area \u{221d} luminance (radius \u{221d} \u{221a}luminance; the largest ring is the run's brightest light)",
+    "ring size grows with luminance: radius \u{221d} 1.5 + 5\u{b7}\u{221a}(luminance / brightest)",
 ];
 
 /// The figure as RGB8 with its size: per frame a label band and the panel, then the legend.
