@@ -1,4 +1,4 @@
-//! Numerical stability on stiff and extreme inputs (issue 5's matrix). Each case asserts
+//! Numerical stability on stiff and extreme inputs (the matrix in docs/testing.md). Each case asserts
 //! finite output and the property that matters for it.
 
 use crate::common::{scene_in, temp_dir};
