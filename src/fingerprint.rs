@@ -66,12 +66,18 @@ impl EnvFingerprint {
         #[derive(Serialize)]
         struct Key<'a> {
             environment: &'a EnvironmentConfig,
-            input: &'a crate::scene::InputConfig,
+            // Only the policy that changes texels: the size and memory limits accept or
+            // refuse a run, they never change what it renders.
+            invalid_texels: &'a crate::scene::InvalidTexels,
             frame_count: u32,
             files: Vec<(String, String)>,
         }
-        let key =
-            Key { environment: &scene.environment, input: &scene.input, frame_count: scene.frame_count, files: environment_files(scene) };
+        let key = Key {
+            environment: &scene.environment,
+            invalid_texels: &scene.input.invalid_texels,
+            frame_count: scene.frame_count,
+            files: environment_files(scene),
+        };
         let text = serde_json::to_string(&key).unwrap_or_default();
         EnvFingerprint { hash: format!("{:016x}", fnv1a(text.as_bytes())), scene: scene.path.display().to_string() }
     }

@@ -18,7 +18,7 @@
 //! its frames and files merged in, the shard `complete`).
 
 use crate::fingerprint::{fnv1a, geometry_files, EnvFingerprint};
-use crate::io::{create_dir, write_bytes_atomic};
+use crate::io::create_dir;
 use crate::scene::Scene;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -148,7 +148,8 @@ impl Manifest {
 
     fn write(&self, dir: &Path) -> Result<()> {
         let text = serde_json::to_string_pretty(self).map_err(|e| Error::System { system: "manifest", message: e.to_string() })?;
-        write_bytes_atomic(&dir.join(MANIFEST), text.as_bytes())
+        // Also while an interrupted run stops: its claim must still leave the manifest true.
+        crate::io::write_bytes_atomic_always(&dir.join(MANIFEST), text.as_bytes())
     }
 }
 
@@ -207,7 +208,17 @@ pub fn claim(dir: &Path, id: &RunId, frames: Range<u32>, replace: bool) -> Resul
         Some(m) if m.run.hash == id.hash => m,
         other => {
             let (owner, files) = match &other {
-                Some(m) => (m.run.describe(), m.files.iter().map(|f| dir.join(f)).chain(unlisted_outputs(dir)).collect::<Vec<_>>()),
+                // Only names inside the folder: a hand-edited manifest must not make a
+                // replacing run delete anything outside it.
+                Some(m) => (
+                    m.run.describe(),
+                    m.files
+                        .iter()
+                        .filter(|f| Path::new(f).components().all(|c| matches!(c, std::path::Component::Normal(_))))
+                        .map(|f| dir.join(f))
+                        .chain(unlisted_outputs(dir))
+                        .collect::<Vec<_>>(),
+                ),
                 None => ("outputs without a manifest".to_string(), unlisted_outputs(dir)),
             };
             if other.is_some() || !files.is_empty() {
@@ -216,7 +227,12 @@ pub fn claim(dir: &Path, id: &RunId, frames: Range<u32>, replace: bool) -> Resul
                     drop(guard);
                     return refuse(format!("it is being written by {owner} now"));
                 }
-                if !replace {
+                // A run that was killed before it finished a frame leaves a claim and nothing
+                // else (no frame, no complete shard, no output): the folder is free.
+                let stale = other.as_ref().is_some_and(|m| {
+                    m.frames.is_empty() && m.shards.iter().all(|s| s.state != ShardState::Complete) && unlisted_outputs(dir).is_empty()
+                });
+                if !replace && !stale {
                     return refuse(format!("it holds {owner}"));
                 }
                 for f in files {

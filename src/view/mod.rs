@@ -347,7 +347,12 @@ fn percent_decode(s: &str) -> std::result::Result<String, Refusal> {
     while i < b.len() {
         match b[i] {
             b'%' => {
-                let hex = b.get(i + 1..i + 3).and_then(|h| std::str::from_utf8(h).ok()).and_then(|h| u8::from_str_radix(h, 16).ok());
+                // Two hex digits exactly (`from_str_radix` alone would take `%+1`).
+                let hex = b
+                    .get(i + 1..i + 3)
+                    .filter(|h| h.iter().all(u8::is_ascii_hexdigit))
+                    .and_then(|h| std::str::from_utf8(h).ok())
+                    .and_then(|h| u8::from_str_radix(h, 16).ok());
                 out.push(hex.ok_or_else(|| refuse(400, format!("malformed query: bad percent escape in `{s}`")))?);
                 i += 3;
             }
