@@ -113,8 +113,15 @@ fn main() {
         }
         (m, s.camera.clone())
     };
-    let grid_cam =
-        CameraConfig { eye: [0.0, 25.0, 60.0], target: [0.0, 0.0, 0.0], up: [0.0, 1.0, 0.0], fov_y: 50.0, width: 512, height: 512, pixel_samples: 1 };
+    let grid_cam = CameraConfig {
+        eye: [0.0, 25.0, 60.0],
+        target: [0.0, 0.0, 0.0],
+        up: [0.0, 1.0, 0.0],
+        fov_y: 50.0,
+        width: 512,
+        height: 512,
+        pixel_samples: 1,
+    };
     let cases = [("church", church.0, CameraConfig { width: 512, height: 512, ..church.1 }), ("grid-1M", grid(708), grid_cam)];
     // 16 light directions over the upper hemisphere, like a set of active lights.
     let lights: Vec<Vec3A> = (0..16)
