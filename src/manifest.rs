@@ -176,9 +176,13 @@ fn lock_manifest(dir: &Path) -> Result<File> {
 
 /// Output files of a run without a manifest (an older version's or a hand-made folder's).
 fn unlisted_outputs(dir: &Path) -> Vec<PathBuf> {
+    // What `play` writes beside `frames/` (not `compare`'s report files, which may share
+    // the scene's top folder with the default schedule's run).
+    // (`lights.ron`, `preview.gif`, `run.json` and a shard's `run-0000-0012.json`, not
+    // `preview_0012.png`.)
     let is_output = |n: &str| {
-        n == "lights.ron"
-            || ["run", "preview", "lights"].iter().any(|s| n.starts_with(s) && [".json", ".gif", ".png"].iter().any(|e| n.ends_with(e)))
+        ["run", "preview", "lights"].iter().any(|s| n.strip_prefix(s).is_some_and(|r| r.starts_with('.') || r.starts_with('-')))
+            && [".json", ".gif", ".png", ".ron"].iter().any(|e| n.ends_with(e))
     };
     let is_frame = |n: &str| n.len() > 5 && n[..4].bytes().all(|b| b.is_ascii_digit()) && (n.ends_with(".exr") || n.ends_with(".png"));
     let mut found = Vec::new();

@@ -289,3 +289,21 @@ fn a_reference_too_thin_to_split_reports_its_noise_as_unknown() {
         r.reference.noise_rmse
     );
 }
+
+#[test]
+fn a_comparison_and_the_default_run_share_the_scene_folder() {
+    // `compare` writes its report into the scene's folder and its runs into subfolders; the
+    // default schedule's `play` into the same folder is not refused for it, and the report
+    // files are left alone.
+    let dir = temp_dir("compare-then-play");
+    std::fs::write(dir.join("c.ron"), COMPARE).unwrap();
+    let r = dibl_in(&dir, &["compare", "c.ron", "--previews", "1"]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let base = dir.join("out/tiny-cmp");
+    let report = std::fs::read(base.join("report.md")).unwrap();
+    assert!(std::fs::read_dir(&base).unwrap().flatten().any(|e| e.file_name().to_string_lossy().starts_with("preview_")));
+    let r = dibl_in(&dir, &["play", "c.ron"]);
+    assert!(r.status.success(), "play after compare: {}", stderr(&r));
+    assert_eq!(manifest(&base)["run"]["variant"], "default");
+    assert_eq!(std::fs::read(base.join("report.md")).unwrap(), report, "play touched the comparison's report");
+}
