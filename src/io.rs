@@ -21,10 +21,10 @@ pub fn is_stale_temp(file_name: &str) -> bool {
 }
 
 /// Write `path` atomically: `write` fills the temporary file, which is then renamed to `path`.
-/// On failure the temporary file is removed and `path` is left as it was.
-/// Once an interrupt was requested ([`crate::interrupt`]) no new file is started.
+/// On failure the temporary file is removed and `path` is left as it was. An interrupt
+/// ([`crate::interrupt`]) is honoured between frames, not here, so a frame's files are
+/// written together or not at all.
 pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    crate::interrupt::check()?;
     let tmp = temp_path(path);
     crate::interrupt::track_temp(&tmp, true);
     let result = write(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
