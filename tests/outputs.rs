@@ -307,3 +307,25 @@ fn a_comparison_and_the_default_run_share_the_scene_folder() {
     assert_eq!(manifest(&base)["run"]["variant"], "default");
     assert_eq!(std::fs::read(base.join("report.md")).unwrap(), report, "play touched the comparison's report");
 }
+
+#[test]
+fn a_rerun_of_compare_removes_the_report_files_it_no_longer_writes() {
+    let dir = temp_dir("compare-stale");
+    let scene = scene_in(COMPARE, &dir);
+    let out = dir.join("cmp");
+    let previews = |r: &dibl_ecs::compare::CompareReport| -> Vec<String> {
+        let mut p: Vec<String> = std::fs::read_dir(&r.out_dir)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with("preview_"))
+            .collect();
+        p.sort();
+        p
+    };
+    let three = compare(&scene, &CompareOptions { out: Some(out.clone()), previews: 3, ..Default::default() }).unwrap();
+    assert_eq!(previews(&three).len(), 3);
+    let one = compare(&scene, &CompareOptions { out: Some(out.clone()), previews: 1, ..Default::default() }).unwrap();
+    assert_eq!(previews(&one).len(), 1, "the earlier comparison's extra strips stayed: {:?}", previews(&one));
+    assert!(one.files.iter().all(|f| f.exists()), "a file the report lists is missing");
+}

@@ -415,7 +415,23 @@ pub(super) fn write_all(r: &mut CompareReport, shown: &[u32], previews: &[(Strin
     write_previews(r, shown, previews, &mut files)?;
     files.extend(super::animation::write_gifs(r, animation.reference, animation.methods, animation.delay_ms)?);
     files.push(dir.join("report.json"));
+    remove_stale(&dir, &files);
     r.files = files;
     let json = serde_json::to_vec_pretty(r).map_err(|e| Error::System { system: "compare", message: e.to_string() })?;
     write_bytes_atomic(&dir.join("report.json"), &json)
+}
+
+/// Remove the files an earlier report in `dir` listed that this one does not write (a
+/// preview strip or `compare-N.gif` of a run with more previews or methods), so the folder
+/// shows only the current comparison. Only plain files directly in `dir` are touched.
+fn remove_stale(dir: &std::path::Path, written: &[std::path::PathBuf]) {
+    let Ok(bytes) = std::fs::read(dir.join("report.json")) else { return };
+    let Ok(old) = serde_json::from_slice::<serde_json::Value>(&bytes) else { return };
+    let Some(listed) = old["files"].as_array() else { return };
+    for f in listed.iter().filter_map(|f| f.as_str()).map(std::path::PathBuf::from) {
+        let inside = f.parent() == Some(dir) && f.file_name().is_some();
+        if inside && !written.contains(&f) && f.is_file() {
+            let _ = std::fs::remove_file(&f);
+        }
+    }
 }
