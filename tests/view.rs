@@ -238,3 +238,37 @@ fn view_serves_frames_play_writes_to_a_headless_browser() {
     assert!(shown * 10 >= colours.len() * 9, "{shown} of frame 2's {} colours are on the screenshot", colours.len());
     drop(server);
 }
+
+#[test]
+fn view_drops_other_variants_to_stay_within_the_memory_limit() {
+    // Each variant alone fits the limit; two resident at once would not: asking for the
+    // second drops the first, which comes back when asked for again.
+    use dibl_ecs::budget::Estimate;
+    use dibl_ecs::view::Preview;
+    let dir = temp_dir("view-memory");
+    let scene = crate::common::scene_in(SCENE, &dir);
+    let one = ["default", "per-frame"].iter().map(|v| Estimate::of(&scene.clone().with_variant(v).unwrap()).total()).max().unwrap();
+    let limited = SCENE.replace(
+        "schedule: (seed: 2, sampler: Importance(samples: 32), clusterer: KMeans",
+        &format!("input: (max_memory: Some({})), schedule: (seed: 2, sampler: Importance(samples: 32), clusterer: KMeans", one * 3 / 2),
+    );
+    assert_ne!(limited, SCENE);
+    let p = Preview::new(crate::common::scene_in(&limited, &dir), 0).unwrap();
+    assert_eq!(p.resident(), ["default"]);
+    let a = p.frame_png("default", 1, -3.0).unwrap();
+    p.frame_png("per-frame", 1, -3.0).unwrap();
+    assert_eq!(p.resident(), ["per-frame"], "the first variant stayed resident beside the second");
+    // Preprocessed again, it renders the same frame.
+    assert_eq!(p.frame_png("default", 1, -3.0).unwrap(), a);
+    // With room for both, both stay.
+    let roomy = Preview::new(
+        crate::common::scene_in(
+            SCENE.replace("clusterer: KMeans(k: 16))", "clusterer: KMeans(k: 16)), input: (max_memory: Some(8000000000))").as_str(),
+            &dir,
+        ),
+        0,
+    );
+    let roomy = roomy.unwrap();
+    roomy.frame_png("per-frame", 0, -3.0).unwrap();
+    assert_eq!(roomy.resident(), ["default", "per-frame"]);
+}

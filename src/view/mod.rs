@@ -46,6 +46,8 @@ pub struct Renderer {
     schedule: Schedule,
     world: World,
     res: Resources,
+    /// The memory estimate of this variant's run, bytes (what keeping it resident costs).
+    bytes: u64,
 }
 
 impl Renderer {
@@ -55,9 +57,11 @@ impl Renderer {
     pub fn new(mut scene: Scene) -> Result<Renderer> {
         scene.run.frames = 0..scene.frame_count;
         scene.run.scoring = Scoring::None;
+        let estimate = crate::budget::Estimate::of(&scene);
         if !scene.run.force {
-            crate::budget::check(&scene, &crate::budget::Estimate::of(&scene))?;
+            crate::budget::check(&scene, &estimate)?;
         }
+        let bytes = estimate.total();
         let mut schedule = build_schedule(&scene);
         // Only systems that write files have the Output role; the preview writes nothing.
         for stage in [&mut schedule.preprocess, &mut schedule.per_frame, &mut schedule.finish] {
@@ -67,7 +71,7 @@ impl Renderer {
         let mut res = Resources::new(Arc::new(scene), out_dir);
         let mut world = World::new();
         schedule.run_preprocess(&mut world, &mut res)?;
-        Ok(Renderer { schedule, world, res })
+        Ok(Renderer { schedule, world, res, bytes })
     }
 
     /// Frame `t`'s linear RGB image (row-major, the camera's size).
@@ -135,6 +139,8 @@ pub struct Preview {
     names: Vec<String>,
     renderers: Vec<Mutex<Option<Renderer>>>,
     cache: Mutex<PngCache>,
+    /// The PNG cache's bound, bytes (counted against the memory limit with the variants).
+    cache_bytes: usize,
     /// Variant shown first in the left pane.
     first: String,
 }
@@ -151,7 +157,12 @@ impl Preview {
         let k = names.iter().position(|n| *n == first).unwrap_or(0);
         *lock(&renderers[k]) = Some(Renderer::new(scene.clone())?);
         let cache = Mutex::new(PngCache { map: HashMap::new(), order: VecDeque::new(), bytes: 0, budget: cache_bytes });
-        Ok(Preview { scene, names, renderers, cache, first })
+        Ok(Preview { scene, names, renderers, cache, cache_bytes, first })
+    }
+
+    /// The variants preprocessed and kept resident now, in menu order.
+    pub fn resident(&self) -> Vec<String> {
+        (0..self.names.len()).filter(|&k| lock(&self.renderers[k]).is_some()).map(|k| self.names[k].clone()).collect()
     }
 
     /// The variants a pane can show, in menu order.
@@ -204,6 +215,7 @@ impl Preview {
             if slot.is_none() {
                 eprintln!("view: preprocessing variant `{variant}`");
                 let scene = self.scene.clone().with_variant(variant).map_err(failed)?;
+                self.make_room(k, &scene);
                 *slot = Some(Renderer::new(scene).map_err(failed)?);
             }
             slot.as_mut().map(|r| r.render(t)).unwrap_or_else(|| Ok(Vec::new())).map_err(failed)?
@@ -216,6 +228,30 @@ impl Preview {
         let png = Arc::new(png);
         lock(&self.cache).put(key, png.clone());
         Ok(png)
+    }
+
+    /// Before variant `k` is preprocessed: when it, the variants kept resident and the PNG
+    /// cache would together exceed the memory limit, the other resident variants are dropped
+    /// (they are preprocessed again when asked for), so the preview stays within the limit
+    /// each variant alone is checked against. A variant busy rendering is left alone.
+    fn make_room(&self, k: usize, scene: &Scene) {
+        let Some(limit) = crate::budget::limit(scene) else { return };
+        if scene.run.force {
+            return;
+        }
+        let need = crate::budget::Estimate::of(scene).total() + self.cache_bytes as u64;
+        let others: Vec<usize> = (0..self.renderers.len()).filter(|&j| j != k).collect();
+        let resident = |j: usize| self.renderers[j].try_lock().ok().and_then(|s| s.as_ref().map(|r| r.bytes)).unwrap_or(0);
+        if need + others.iter().map(|&j| resident(j)).sum::<u64>() <= limit {
+            return;
+        }
+        for j in others {
+            if let Ok(mut slot) = self.renderers[j].try_lock() {
+                if slot.take().is_some() {
+                    eprintln!("view: dropped variant `{}` to stay within the memory limit", self.names[j]);
+                }
+            }
+        }
     }
 
     /// The page for a query's initial state (`t`, `variant`, `variant2`, `exposure`).
