@@ -148,8 +148,9 @@ impl Manifest {
 
     fn write(&self, dir: &Path) -> Result<()> {
         let text = serde_json::to_string_pretty(self).map_err(|e| Error::System { system: "manifest", message: e.to_string() })?;
-        // Also while an interrupted run stops: its claim must still leave the manifest true.
-        crate::io::write_bytes_atomic_always(&dir.join(MANIFEST), text.as_bytes())
+        // (`write_atomic` does not refuse after an interrupt: an interrupted run's claim
+        // still leaves the manifest true.)
+        crate::io::write_bytes_atomic(&dir.join(MANIFEST), text.as_bytes())
     }
 }
 

@@ -137,6 +137,18 @@ pub fn t_quantile(p: f64, df: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// Smallest magnitude a term of a continued fraction evaluated by Lentz's method may take.
+const LENTZ_TINY: f64 = 1e-300;
+
+/// `x`, or [`LENTZ_TINY`] when it is (nearly) zero: Lentz's method divides by these terms.
+fn off_zero(x: f64) -> f64 {
+    if x.abs() < LENTZ_TINY {
+        LENTZ_TINY
+    } else {
+        x
+    }
+}
+
 /// Upper tail `P(X² ≥ x)` of the chi-square distribution with `dof` degrees of freedom,
 /// `Q(dof/2, x/2)` by the series or continued fraction of the incomplete gamma function.
 pub fn chi2_p_value(x: f64, dof: f64) -> f64 {
@@ -157,22 +169,15 @@ pub fn chi2_p_value(x: f64, dof: f64) -> f64 {
         }
         1.0 - sum * (-x + a * x.ln() - ln_gamma_a).exp()
     } else {
-        let tiny = 1e-300;
         let mut b = x + 1.0 - a;
-        let mut c = 1.0 / tiny;
+        let mut c = 1.0 / LENTZ_TINY;
         let mut d = 1.0 / b;
         let mut h = d;
         for i in 1..10_000 {
             let an = -(i as f64) * (i as f64 - a);
             b += 2.0;
-            d = an * d + b;
-            if d.abs() < tiny {
-                d = tiny;
-            }
-            c = b + an / c;
-            if c.abs() < tiny {
-                c = tiny;
-            }
+            d = off_zero(an * d + b);
+            c = off_zero(b + an / c);
             d = 1.0 / d;
             let del = d * c;
             h *= del;
@@ -252,38 +257,21 @@ fn inc_beta(a: f64, b: f64, x: f64) -> f64 {
 
 /// The continued fraction of `I_x(a, b)` (Numerical Recipes' `betacf`).
 fn beta_fraction(a: f64, b: f64, x: f64) -> f64 {
-    const TINY: f64 = 1e-300;
     let (qab, qap, qam) = (a + b, a + 1.0, a - 1.0);
     let mut c = 1.0;
-    let mut d = 1.0 - qab * x / qap;
-    if d.abs() < TINY {
-        d = TINY;
-    }
-    d = 1.0 / d;
+    let mut d = 1.0 / off_zero(1.0 - qab * x / qap);
     let mut h = d;
     for m in 1..100_000 {
         let m = m as f64;
         let m2 = 2.0 * m;
         let aa = m * (b - m) * x / ((qam + m2) * (a + m2));
-        d = 1.0 + aa * d;
-        if d.abs() < TINY {
-            d = TINY;
-        }
-        c = 1.0 + aa / c;
-        if c.abs() < TINY {
-            c = TINY;
-        }
+        d = off_zero(1.0 + aa * d);
+        c = off_zero(1.0 + aa / c);
         d = 1.0 / d;
         h *= d * c;
         let aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2));
-        d = 1.0 + aa * d;
-        if d.abs() < TINY {
-            d = TINY;
-        }
-        c = 1.0 + aa / c;
-        if c.abs() < TINY {
-            c = TINY;
-        }
+        d = off_zero(1.0 + aa * d);
+        c = off_zero(1.0 + aa / c);
         d = 1.0 / d;
         let del = d * c;
         h *= del;
