@@ -12,14 +12,16 @@ Usage (from the repository root, after `cargo build --release`; `--check` only i
 imports Mitsuba and says which variant runs):
 
     python3 benches/mitsuba_baseline.py [SCENE.ron ...] [--spp 4,16,64,256] [--out DIR]
-        [--variants frontier,paper,crn@54] [--cache-root DIR] [--bin PATH]
+        [--variants frontier,paper,crn@54] [--cache-root DIR] [--bin PATH] [--seeds N] [--repeat N]
 
 Default scenes: scenes/dynamics/{sun,rotating,lamp,clouds}.ron. `--cache-root DIR` reads
 each scene's reference from DIR/<scene>/.reference-cache (else compare renders it into
 <out>/<scene>/.reference-cache). Mitsuba comes from PyPI: without an importable `mitsuba`
 the script makes a virtual environment of its own (<out>/.venv-mitsuba), installs
 `mitsuba` and `numpy` into it and runs itself there; it stops with a message when that
-fails.
+fails. `--seeds N` is compare's: each project method that depends on its seed runs N times;
+`--repeat N` renders each Mitsuba rung N times in a row and takes the median seconds (the
+machine may be shared).
 
 Equal conditions (checked here, printed with every table):
 - image size: the exporter writes the camera's; each render's shape is checked;
@@ -38,6 +40,8 @@ Equal conditions (checked here, printed with every table):
   gets as `--extra-seconds`; `+load+JIT s` adds loading every frame's scene (meshes, BVH,
   environment) and the first render's kernel compilation (drjit's on-disk kernel cache may
   hold kernels of earlier runs).
+Targets: the method's median over its seeds (E disp, relMSE disp, total seconds), and
+with several seeds also its seeds' largest and smallest values, which bracket each time.
 Time to reach a target: the first rung that reaches it and the rung before, interpolated
 log-log (seconds against the metric); `<` when the first rung already reaches it, `>` with
 extrapolation from the last two rungs when none does.
@@ -203,8 +207,10 @@ def render_box(mi, scene, spp, seed):
     return np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float32)[:, :, :3]
 
 
-def render_ladder(xmls, out_dir, ladder, size, centres, variant):
-    """Render every rung of both seed modes; returns {name: timings} (frames in out_dir/name/)."""
+def render_ladder(xmls, out_dir, ladder, size, centres, variant, repeat):
+    """Render every rung of both seed modes, each rung `repeat` times in a row (the frames of
+    the first pass are written; the later passes only time it); returns {name: timings}
+    (frames in out_dir/name/), each time the median over the passes."""
     import drjit as dr
     import mitsuba as mi
     import numpy as np
@@ -216,38 +222,53 @@ def render_ladder(xmls, out_dir, ladder, size, centres, variant):
             name = f"mitsuba@{spp}" if mode == "same" else f"mitsuba-fresh@{spp}"
             d = os.path.join(out_dir, name)
             os.makedirs(d, exist_ok=True)
-            load_s, render_s = [], []
-            for t, xml in enumerate(xmls):
-                t0 = time.perf_counter()
-                scene = mi.load_file(xml)
-                t1 = time.perf_counter()
-                seed = 1 if mode == "same" else 1 + t
-                img = render_centres(mi, dr, scene, spp, seed) if centres else render_box(mi, scene, spp, seed)
-                t2 = time.perf_counter()
-                if t == 0:
-                    # Frame 0 again, warm: the first render's extra time is the JIT's.
+            passes = []  # (Σ load s, Σ render s) of each pass
+            for p in range(repeat):
+                load_s, render_s = [], []
+                for t, xml in enumerate(xmls):
+                    t0 = time.perf_counter()
+                    scene = mi.load_file(xml)
+                    t1 = time.perf_counter()
+                    seed = 1 if mode == "same" else 1 + t
                     img = render_centres(mi, dr, scene, spp, seed) if centres else render_box(mi, scene, spp, seed)
-                    warm = time.perf_counter() - t2
-                    jit = (t2 - t1) - warm
-                    t2 = t1 + warm
-                if img.shape != (h, w, 3):
-                    die(f"{xml}: Mitsuba rendered {img.shape[1]}×{img.shape[0]}, the camera is {w}×{h}")
-                if not np.isfinite(img).all():
-                    die(f"{xml}: Mitsuba rendered a non-finite pixel at {spp} spp")
-                mi.Bitmap(np.maximum(img, 0.0)).write(os.path.join(d, f"{t:04d}.exr"))
-                load_s.append(t1 - t0)
-                render_s.append(t2 - t1)
+                    t2 = time.perf_counter()
+                    if t == 0 and p == 0:
+                        # Frame 0 again, warm: the first render's extra time is the JIT's.
+                        img = render_centres(mi, dr, scene, spp, seed) if centres else render_box(mi, scene, spp, seed)
+                        warm = time.perf_counter() - t2
+                        jit = (t2 - t1) - warm
+                        t2 = t1 + warm
+                    load_s.append(t1 - t0)
+                    render_s.append(t2 - t1)
+                    if p > 0:
+                        continue
+                    if img.shape != (h, w, 3):
+                        die(f"{xml}: Mitsuba rendered {img.shape[1]}×{img.shape[0]}, the camera is {w}×{h}")
+                    if not np.isfinite(img).all():
+                        die(f"{xml}: Mitsuba rendered a non-finite pixel at {spp} spp")
+                    mi.Bitmap(np.maximum(img, 0.0)).write(os.path.join(d, f"{t:04d}.exr"))
+                passes.append((sum(load_s), sum(render_s)))
+            load, render = median([l for l, _ in passes]), median([r for _, r in passes])
             timings[name] = {
                 "spp": spp,
                 "mode": mode,
-                "render_s": sum(render_s),
-                "load_s": sum(load_s),
+                "render_s": render,
+                "load_s": load,
                 "jit_s": max(jit, 0.0),
-                "with_load_jit_s": sum(render_s) + sum(load_s) + max(jit, 0.0),
+                "with_load_jit_s": render + load + max(jit, 0.0),
+                "render_s_passes": [r for _, r in passes],
+                "load_s_passes": [l for l, _ in passes],
                 "variant": variant,
             }
-            print(f"  {name}: render {sum(render_s):.2f} s, +load {sum(load_s):.2f} s, +JIT {max(jit, 0):.2f} s", file=sys.stderr)
+            spread = f" (median of {repeat}: {min(r for _, r in passes):.2f}–{max(r for _, r in passes):.2f})" if repeat > 1 else ""
+            print(f"  {name}: render {render:.2f} s{spread}, +load {load:.2f} s, +JIT {max(jit, 0):.2f} s", file=sys.stderr)
     return timings
+
+
+def median(xs):
+    xs = sorted(xs)
+    n = len(xs)
+    return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
 
 
 def reach(rungs, target):
@@ -282,14 +303,48 @@ def fmt_s(s, mark=""):
     return f"{mark}{s:.3g}"
 
 
+def pm(interval):
+    """`mean ± half-width` of a report Interval (its 95% Student-t interval over seeds)."""
+    mean, lo, hi = interval["mean"], interval.get("lo"), interval.get("hi")
+    if lo is None or hi is None:
+        return f"{mean:.3g}"
+    return f"{mean:.3g} ± {0.5 * (hi - lo):.2g}"
+
+
+def reach_all(rungs, targets):
+    """`reach` at each target: (median, the seeds' largest, the seeds' smallest value)."""
+    return [reach(rungs, x) for x in targets]
+
+
+def fmt_reach(r, seeds):
+    """The time at the seeds' median, then [at their largest – their smallest value]."""
+    (s, mark), lo, hi = r[0], r[1], r[2]
+    text = fmt_s(s, mark if mark in "<>" else "")
+    if seeds > 1:
+        text += f" [{fmt_s(lo[0], lo[1] if lo[1] in '<>' else '')}–{fmt_s(hi[0], hi[1] if hi[1] in '<>' else '')}]"
+    return text
+
+
 def table(report, timings, ladder, method, conditions):
     by = {v["name"]: v for v in report["variants"]}
     if method not in by:
         die(f"{report['scene']}: no variant `{method}` in the report")
     m = by[method]
-    m_e, m_rel, m_s = m["e"][1]["mean"], m["rel_mse"][1]["mean"], m["total_seconds"]["mean"]
+    runs = m["runs"]
+    seeds = len(runs)
+    # The targets: the method's median over its seeds (and, for the brackets, the seeds'
+    # extremes: the largest value is the easiest target, the smallest the hardest).
+    es, rels = [r["e"][1] for r in runs], [r["rel_mse"][1] for r in runs]
+    m_e, m_rel, m_s = median(es), median(rels), median([r["total_seconds"] for r in runs])
+    e_targets, rel_targets = (m_e, max(es), min(es)), (m_rel, max(rels), min(rels))
+    repeat = max((len(t.get("render_s_passes", [0])) for t in timings.values()), default=1)
     lines = [f"### {report['name']} ({report['width']}×{report['height']}, {report['frames']} frames)", ""]
     lines.append(conditions)
+    lines.append("")
+    lines.append(
+        f"`{method}`: {seeds} seed{'s' if seeds > 1 else ''} (values mean ± half-width of the 95% Student-t interval, then the median); "
+        f"Mitsuba: {'the median of ' + str(repeat) + ' passes of each rung [their range]' if repeat > 1 else 'one pass of each rung'}."
+    )
     lines.append("")
     lines.append("| variant | spp | s (Mitsuba: render; ours: total) | +load+JIT s | relMSE disp | E disp |")
     lines.append("|---|---:|---:|---:|---:|---:|")
@@ -297,14 +352,25 @@ def table(report, timings, ladder, method, conditions):
         if not v["external"] and v["name"] != method:
             continue
         t = timings.get(v["name"])
-        spp = t["spp"] if t else "—"
-        with_s = f"{t['with_load_jit_s']:.3g}" if t else "—"
-        lines.append(
-            f"| {v['name']}{' (external)' if v['external'] else ''} | {spp} | {v['total_seconds']['mean']:.3g} | {with_s} "
-            f"| {v['rel_mse'][1]['mean']:.3g} | {v['e'][1]['mean']:.3g} |"
-        )
+        if t:
+            passes = t.get("render_s_passes", [t["render_s"]])
+            secs = f"{t['render_s']:.3g}" + (f" [{min(passes):.3g}–{max(passes):.3g}]" if len(passes) > 1 else "")
+            lines.append(
+                f"| {v['name']} (external) | {t['spp']} | {secs} | {t['with_load_jit_s']:.3g} "
+                f"| {v['rel_mse'][1]['mean']:.3g} | {v['e'][1]['mean']:.3g} |"
+            )
+        else:
+            med = "" if seeds == 1 else f" (median {m_s:.3g})"
+            lines.append(
+                f"| {v['name']} | — | {pm(v['total_seconds'])}{med} | — | {pm(v['rel_mse'][1])}{'' if seeds == 1 else f' (median {m_rel:.3g})'} "
+                f"| {pm(v['e'][1])}{'' if seeds == 1 else f' (median {m_e:.3g})'} |"
+            )
     lines.append("")
-    lines.append(f"Time to reach `{method}` (E disp {m_e:.3g}, relMSE disp {m_rel:.3g}, in {m_s:.3g} s):")
+    lines.append(
+        f"Time to reach `{method}`'s median over its seeds (E disp {m_e:.3g}, relMSE disp {m_rel:.3g}, in {m_s:.3g} s)"
+        + (" [and its seeds' largest–smallest value]" if seeds > 1 else "")
+        + f"; the ratio is (c) over `{method}`'s median seconds:"
+    )
     lines.append("")
     lines.append("| Mitsuba | seconds counted | (a) E | (b) relMSE | (c) both | ratio (c) ÷ `" + method + "` |")
     lines.append("|---|---|---:|---:|---:|---:|")
@@ -312,14 +378,16 @@ def table(report, timings, ladder, method, conditions):
         names = [f"{prefix}{s}" for s in ladder if f"{prefix}{s}" in by]
         for label, key in (("render", "render_s"), ("+load+JIT", "with_load_jit_s")):
             secs = [timings[n][key] for n in names]
-            a = reach([(s, by[n]["e"][1]["mean"]) for s, n in zip(secs, names)], m_e)
-            b = reach([(s, by[n]["rel_mse"][1]["mean"]) for s, n in zip(secs, names)], m_rel)
-            both = max(a[0], b[0]) if math.isfinite(a[0]) and math.isfinite(b[0]) else float("nan")  # unknown if either is
-            mark = ">" if ">" in (a[1], b[1]) else ("<" if a[1] == b[1] == "<" else "")
-            ratio = both / m_s if math.isfinite(both) and m_s > 0 else float("nan")
+            a = reach_all([(s, by[n]["e"][1]["mean"]) for s, n in zip(secs, names)], e_targets)
+            b = reach_all([(s, by[n]["rel_mse"][1]["mean"]) for s, n in zip(secs, names)], rel_targets)
+            both, ratio = [], []
+            for (sa, ma), (sb, mb) in zip(a, b):
+                s = max(sa, sb) if math.isfinite(sa) and math.isfinite(sb) else float("nan")  # unknown if either is
+                mark = ">" if ">" in (ma, mb) else ("<" if ma == mb == "<" else "")
+                both.append((s, mark))
+                ratio.append((s / m_s if math.isfinite(s) and m_s > 0 else float("nan"), mark))
             lines.append(
-                f"| {mode} | {label} | {fmt_s(*a[:1], a[1] if a[1] in '<>' else '')} | {fmt_s(b[0], b[1] if b[1] in '<>' else '')} "
-                f"| {fmt_s(both, mark)} | {fmt_s(ratio, mark)}× |"
+                f"| {mode} | {label} | {fmt_reach(a, seeds)} | {fmt_reach(b, seeds)} | {fmt_reach(both, seeds)} | {fmt_reach(ratio, seeds)}× |"
             )
     return "\n".join(lines)
 
@@ -334,6 +402,8 @@ def main():
     ap.add_argument("--cache-root", default=None, help="reference caches: DIR/<scene>/.reference-cache")
     ap.add_argument("--bin", default=os.environ.get("DIBL_ECS", os.path.join(ROOT, "target", "release", "dibl-ecs")))
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--seeds", type=int, default=1, help="compare's --seeds: runs of each project method that depends on its seed")
+    ap.add_argument("--repeat", type=int, default=1, help="passes of each Mitsuba rung; its seconds are their median")
     ap.add_argument("--check", action="store_true", help="only install/import Mitsuba and say which variant runs")
     args = ap.parse_args()
     out = os.path.abspath(args.out)
@@ -355,6 +425,8 @@ def main():
         print(f"mitsuba {mi.__version__} ({sys.executable}): {variant}")
         return
     ladder = [int(s) for s in args.spp.split(",")]
+    if args.seeds < 1 or args.repeat < 1:
+        die(f"--seeds {args.seeds} and --repeat {args.repeat}: each must be at least 1")
     tables = []
     for scene in args.scenes:
         scene = os.path.abspath(scene)
@@ -368,15 +440,17 @@ def main():
         print(f"{stem}: exporting {frames} frames", file=sys.stderr)
         xmls, nearest = export_frames(args.bin, scene, os.path.join(sdir, "mitsuba", "export"), frames)
         print(f"{stem}: rendering with Mitsuba {mi.__version__} {variant}, {args.threads} threads", file=sys.stderr)
-        timings = render_ladder(xmls, os.path.join(sdir, "mitsuba"), ladder, (w, h), centres, variant)
+        timings = render_ladder(xmls, os.path.join(sdir, "mitsuba"), ladder, (w, h), centres, variant, args.repeat)
         with open(os.path.join(sdir, "mitsuba", "timings.json"), "w") as f:
             json.dump(timings, f, indent=1)
         chosen = args.variants
         if chosen is None:
             names = re.findall(r'name:\s*"([^"]+)"', open(scene).read())
             crn = [n for n in names if n.startswith("crn@")]
-            chosen = ",".join([args.method] + [n for n in ("paper",) if n in names] + crn[len(crn) // 2 : len(crn) // 2 + 1])
-        cmd = [args.bin, "compare", scene, "--out", sdir, "--variants", chosen, "--previews", "2"]
+            # The paper's method: the variant `paper` of the dynamics scenes, else the file's schedule.
+            paper = [n for n in ("paper",) if n in names] or ["default"]
+            chosen = ",".join([args.method] + paper + crn[len(crn) // 2 : len(crn) // 2 + 1])
+        cmd = [args.bin, "compare", scene, "--out", sdir, "--variants", chosen, "--previews", "2", "--seeds", str(args.seeds)]
         if args.cache_root:
             cmd += ["--cache", os.path.join(args.cache_root, stem, ".reference-cache")]
         for name, t in timings.items():
