@@ -20,8 +20,8 @@ each scene's reference from DIR/<scene>/.reference-cache (else compare renders i
 the script makes a virtual environment of its own (<out>/.venv-mitsuba), installs
 `mitsuba` and `numpy` into it and runs itself there; it stops with a message when that
 fails. `--seeds N` is compare's: each project method that depends on its seed runs N times;
-`--repeat N` renders each Mitsuba rung N times in a row and takes the median seconds (the
-machine may be shared).
+`--repeat N` renders each frame of each Mitsuba rung N times in a row and counts the median
+seconds (the machine may be shared).
 
 Equal conditions (checked here, printed with every table):
 - image size: the exporter writes the camera's; each render's shape is checked;
@@ -208,9 +208,11 @@ def render_box(mi, scene, spp, seed):
 
 
 def render_ladder(xmls, out_dir, ladder, size, centres, variant, repeat):
-    """Render every rung of both seed modes, each rung `repeat` times in a row (the frames of
-    the first pass are written; the later passes only time it); returns {name: timings}
-    (frames in out_dir/name/), each time the median over the passes."""
+    """Render every rung of both seed modes; returns {name: timings} (frames in
+    out_dir/name/). Each frame is loaded once and rendered `repeat` times in a row (the
+    first render written, the others only timed): a frame's render seconds are the median
+    of its renders, a rung's their sum, so a burst of other work on a shared machine is
+    left out unless it lasts through most renders of a frame."""
     import drjit as dr
     import mitsuba as mi
     import numpy as np
@@ -222,46 +224,50 @@ def render_ladder(xmls, out_dir, ladder, size, centres, variant, repeat):
             name = f"mitsuba@{spp}" if mode == "same" else f"mitsuba-fresh@{spp}"
             d = os.path.join(out_dir, name)
             os.makedirs(d, exist_ok=True)
-            passes = []  # (Σ load s, Σ render s) of each pass
-            for p in range(repeat):
-                load_s, render_s = [], []
-                for t, xml in enumerate(xmls):
-                    t0 = time.perf_counter()
-                    scene = mi.load_file(xml)
-                    t1 = time.perf_counter()
-                    seed = 1 if mode == "same" else 1 + t
-                    img = render_centres(mi, dr, scene, spp, seed) if centres else render_box(mi, scene, spp, seed)
-                    t2 = time.perf_counter()
-                    if t == 0 and p == 0:
-                        # Frame 0 again, warm: the first render's extra time is the JIT's.
-                        img = render_centres(mi, dr, scene, spp, seed) if centres else render_box(mi, scene, spp, seed)
-                        warm = time.perf_counter() - t2
-                        jit = (t2 - t1) - warm
-                        t2 = t1 + warm
-                    load_s.append(t1 - t0)
-                    render_s.append(t2 - t1)
-                    if p > 0:
-                        continue
-                    if img.shape != (h, w, 3):
-                        die(f"{xml}: Mitsuba rendered {img.shape[1]}×{img.shape[0]}, the camera is {w}×{h}")
-                    if not np.isfinite(img).all():
-                        die(f"{xml}: Mitsuba rendered a non-finite pixel at {spp} spp")
-                    mi.Bitmap(np.maximum(img, 0.0)).write(os.path.join(d, f"{t:04d}.exr"))
-                passes.append((sum(load_s), sum(render_s)))
-            load, render = median([l for l, _ in passes]), median([r for _, r in passes])
+            load_s, render_s, fastest, slowest = [], [], [], []
+            for t, xml in enumerate(xmls):
+                t0 = time.perf_counter()
+                scene = mi.load_file(xml)
+                t1 = time.perf_counter()
+                seed = 1 if mode == "same" else 1 + t
+
+                def render():
+                    return render_centres(mi, dr, scene, spp, seed) if centres else render_box(mi, scene, spp, seed)
+
+                img = render()
+                times = [time.perf_counter() - t1]
+                # Frame 0's first render compiles the kernels: not counted, its extra time
+                # over the warm renders is the JIT's.
+                cold = times.pop() if t == 0 else None
+                while len(times) < repeat:
+                    s = time.perf_counter()
+                    render()
+                    times.append(time.perf_counter() - s)
+                if cold is not None:
+                    jit = cold - median(times)
+                load_s.append(t1 - t0)
+                render_s.append(median(times))
+                fastest.append(min(times))
+                slowest.append(max(times))
+                if img.shape != (h, w, 3):
+                    die(f"{xml}: Mitsuba rendered {img.shape[1]}×{img.shape[0]}, the camera is {w}×{h}")
+                if not np.isfinite(img).all():
+                    die(f"{xml}: Mitsuba rendered a non-finite pixel at {spp} spp")
+                mi.Bitmap(np.maximum(img, 0.0)).write(os.path.join(d, f"{t:04d}.exr"))
+            render = sum(render_s)
             timings[name] = {
                 "spp": spp,
                 "mode": mode,
+                "repeat": repeat,
                 "render_s": render,
-                "load_s": load,
+                "render_s_range": [sum(fastest), sum(slowest)],
+                "load_s": sum(load_s),
                 "jit_s": max(jit, 0.0),
-                "with_load_jit_s": render + load + max(jit, 0.0),
-                "render_s_passes": [r for _, r in passes],
-                "load_s_passes": [l for l, _ in passes],
+                "with_load_jit_s": render + sum(load_s) + max(jit, 0.0),
                 "variant": variant,
             }
-            spread = f" (median of {repeat}: {min(r for _, r in passes):.2f}–{max(r for _, r in passes):.2f})" if repeat > 1 else ""
-            print(f"  {name}: render {render:.2f} s{spread}, +load {load:.2f} s, +JIT {max(jit, 0):.2f} s", file=sys.stderr)
+            spread = f" (Σ of per-frame medians of {repeat}; Σ fastest–slowest {sum(fastest):.2f}–{sum(slowest):.2f})" if repeat > 1 else ""
+            print(f"  {name}: render {render:.2f} s{spread}, +load {sum(load_s):.2f} s, +JIT {max(jit, 0):.2f} s", file=sys.stderr)
     return timings
 
 
@@ -337,13 +343,13 @@ def table(report, timings, ladder, method, conditions):
     es, rels = [r["e"][1] for r in runs], [r["rel_mse"][1] for r in runs]
     m_e, m_rel, m_s = median(es), median(rels), median([r["total_seconds"] for r in runs])
     e_targets, rel_targets = (m_e, max(es), min(es)), (m_rel, max(rels), min(rels))
-    repeat = max((len(t.get("render_s_passes", [0])) for t in timings.values()), default=1)
+    repeat = max((t.get("repeat", 1) for t in timings.values()), default=1)
     lines = [f"### {report['name']} ({report['width']}×{report['height']}, {report['frames']} frames)", ""]
     lines.append(conditions)
     lines.append("")
     lines.append(
         f"`{method}`: {seeds} seed{'s' if seeds > 1 else ''} (values mean ± half-width of the 95% Student-t interval, then the median); "
-        f"Mitsuba: {'the median of ' + str(repeat) + ' passes of each rung [their range]' if repeat > 1 else 'one pass of each rung'}."
+        f"Mitsuba: {'each frame rendered ' + str(repeat) + ' times, its median counted [the sums of the fastest and slowest]' if repeat > 1 else 'each frame rendered once'}."
     )
     lines.append("")
     lines.append("| variant | spp | s (Mitsuba: render; ours: total) | +load+JIT s | relMSE disp | E disp |")
@@ -353,8 +359,8 @@ def table(report, timings, ladder, method, conditions):
             continue
         t = timings.get(v["name"])
         if t:
-            passes = t.get("render_s_passes", [t["render_s"]])
-            secs = f"{t['render_s']:.3g}" + (f" [{min(passes):.3g}–{max(passes):.3g}]" if len(passes) > 1 else "")
+            fast, slow = t.get("render_s_range", [t["render_s"]] * 2)
+            secs = f"{t['render_s']:.3g}" + (f" [{fast:.3g}–{slow:.3g}]" if t.get("repeat", 1) > 1 else "")
             lines.append(
                 f"| {v['name']} (external) | {t['spp']} | {secs} | {t['with_load_jit_s']:.3g} "
                 f"| {v['rel_mse'][1]['mean']:.3g} | {v['e'][1]['mean']:.3g} |"
@@ -403,7 +409,7 @@ def main():
     ap.add_argument("--bin", default=os.environ.get("DIBL_ECS", os.path.join(ROOT, "target", "release", "dibl-ecs")))
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seeds", type=int, default=1, help="compare's --seeds: runs of each project method that depends on its seed")
-    ap.add_argument("--repeat", type=int, default=1, help="passes of each Mitsuba rung; its seconds are their median")
+    ap.add_argument("--repeat", type=int, default=1, help="renders of each frame of each Mitsuba rung; its median seconds count")
     ap.add_argument("--check", action="store_true", help="only install/import Mitsuba and say which variant runs")
     args = ap.parse_args()
     out = os.path.abspath(args.out)
