@@ -13,6 +13,7 @@ imports Mitsuba and says which variant runs):
 
     python3 benches/mitsuba_baseline.py [SCENE.ron ...] [--spp 4,16,64,256] [--out DIR]
         [--variants frontier,paper,crn@54] [--cache-root DIR] [--bin PATH] [--seeds N] [--repeat N]
+        [--modes same,fresh] [--resume]
 
 Default scenes: scenes/dynamics/{sun,rotating,lamp,clouds}.ron. `--cache-root DIR` reads
 each scene's reference from DIR/<scene>/.reference-cache (else compare renders it into
@@ -21,7 +22,8 @@ the script makes a virtual environment of its own (<out>/.venv-mitsuba), install
 `mitsuba` and `numpy` into it and runs itself there; it stops with a message when that
 fails. `--seeds N` is compare's: each project method that depends on its seed runs N times;
 `--repeat N` renders each frame of each Mitsuba rung N times in a row and counts the median
-seconds (the machine may be shared).
+seconds (the machine may be shared). `--modes same` renders only the same-seed rungs;
+`--resume` keeps the rungs an earlier run saved in <out>/<scene>/mitsuba/timings.json.
 
 Equal conditions (checked here, printed with every table):
 - image size: the exporter writes the camera's; each render's shape is checked;
@@ -207,23 +209,34 @@ def render_box(mi, scene, spp, seed):
     return np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float32)[:, :, :3]
 
 
-def render_ladder(xmls, out_dir, ladder, size, centres, variant, repeat):
-    """Render every rung of both seed modes; returns {name: timings} (frames in
+def render_ladder(xmls, out_dir, ladder, size, centres, variant, repeat, modes, resume):
+    """Render every rung of each seed mode in `modes`; returns {name: timings} (frames in
     out_dir/name/). Each frame is loaded once and rendered `repeat` times in a row (the
     first render written, the others only timed): a frame's render seconds are the median
     of its renders, a rung's their sum, so a burst of other work on a shared machine is
-    left out unless it lasts through most renders of a frame."""
+    left out unless it lasts through most renders of a frame. Each rung's timings are saved
+    to out_dir/timings.json as soon as it is done; with `resume`, a rung found there with
+    the same variant and repeat count and all its frames is not rendered again."""
     import drjit as dr
     import mitsuba as mi
     import numpy as np
 
     w, h = size
+    saved = os.path.join(out_dir, "timings.json")
+    done = json.load(open(saved)) if resume and os.path.exists(saved) else {}
     timings = {}
-    for mode in ("same", "fresh"):
+    for mode in modes:
         for spp in ladder:
             name = f"mitsuba@{spp}" if mode == "same" else f"mitsuba-fresh@{spp}"
             d = os.path.join(out_dir, name)
             os.makedirs(d, exist_ok=True)
+            old = done.get(name)
+            if old and old.get("variant") == variant and old.get("repeat", 1) == repeat and all(
+                os.path.exists(os.path.join(d, f"{t:04d}.exr")) for t in range(len(xmls))
+            ):
+                timings[name] = old
+                print(f"  {name}: rendered before, render {old['render_s']:.2f} s (--resume)", file=sys.stderr)
+                continue
             load_s, render_s, fastest, slowest = [], [], [], []
             for t, xml in enumerate(xmls):
                 t0 = time.perf_counter()
@@ -268,6 +281,8 @@ def render_ladder(xmls, out_dir, ladder, size, centres, variant, repeat):
             }
             spread = f" (Σ of per-frame medians of {repeat}; Σ fastest–slowest {sum(fastest):.2f}–{sum(slowest):.2f})" if repeat > 1 else ""
             print(f"  {name}: render {render:.2f} s{spread}, +load {sum(load_s):.2f} s, +JIT {max(jit, 0):.2f} s", file=sys.stderr)
+            with open(saved, "w") as f:
+                json.dump(dict(done, **timings), f, indent=1)
     return timings
 
 
@@ -382,6 +397,8 @@ def table(report, timings, ladder, method, conditions):
     lines.append("|---|---|---:|---:|---:|---:|")
     for mode, prefix in (("same seed", "mitsuba@"), ("fresh seeds", "mitsuba-fresh@")):
         names = [f"{prefix}{s}" for s in ladder if f"{prefix}{s}" in by]
+        if not names:
+            continue  # a mode not rendered (--modes)
         for label, key in (("render", "render_s"), ("+load+JIT", "with_load_jit_s")):
             secs = [timings[n][key] for n in names]
             a = reach_all([(s, by[n]["e"][1]["mean"]) for s, n in zip(secs, names)], e_targets)
@@ -410,6 +427,8 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seeds", type=int, default=1, help="compare's --seeds: runs of each project method that depends on its seed")
     ap.add_argument("--repeat", type=int, default=1, help="renders of each frame of each Mitsuba rung; its median seconds count")
+    ap.add_argument("--modes", default="same,fresh", help="seed modes: same (one seed every frame), fresh (a seed per frame)")
+    ap.add_argument("--resume", action="store_true", help="keep the rungs an earlier run rendered (same variant and --repeat)")
     ap.add_argument("--check", action="store_true", help="only install/import Mitsuba and say which variant runs")
     args = ap.parse_args()
     out = os.path.abspath(args.out)
@@ -431,6 +450,9 @@ def main():
         print(f"mitsuba {mi.__version__} ({sys.executable}): {variant}")
         return
     ladder = [int(s) for s in args.spp.split(",")]
+    modes = [m for m in args.modes.split(",") if m]
+    if not modes or any(m not in ("same", "fresh") for m in modes):
+        die(f"--modes {args.modes}: a comma-separated list of `same` and `fresh`")
     if args.seeds < 1 or args.repeat < 1:
         die(f"--seeds {args.seeds} and --repeat {args.repeat}: each must be at least 1")
     tables = []
@@ -446,9 +468,7 @@ def main():
         print(f"{stem}: exporting {frames} frames", file=sys.stderr)
         xmls, nearest = export_frames(args.bin, scene, os.path.join(sdir, "mitsuba", "export"), frames)
         print(f"{stem}: rendering with Mitsuba {mi.__version__} {variant}, {args.threads} threads", file=sys.stderr)
-        timings = render_ladder(xmls, os.path.join(sdir, "mitsuba"), ladder, (w, h), centres, variant, args.repeat)
-        with open(os.path.join(sdir, "mitsuba", "timings.json"), "w") as f:
-            json.dump(timings, f, indent=1)
+        timings = render_ladder(xmls, os.path.join(sdir, "mitsuba"), ladder, (w, h), centres, variant, args.repeat, modes, args.resume)
         chosen = args.variants
         if chosen is None:
             names = re.findall(r'name:\s*"([^"]+)"', open(scene).read())
