@@ -471,7 +471,8 @@ def main():
         timings = render_ladder(xmls, os.path.join(sdir, "mitsuba"), ladder, (w, h), centres, variant, args.repeat, modes, args.resume)
         chosen = args.variants
         if chosen is None:
-            names = re.findall(r'name:\s*"([^"]+)"', open(scene).read())
+            text = open(scene).read()
+            names = re.findall(r'name:\s*"([^"]+)"', text[text.find("variants:") :])  # not the scene's own name
             crn = [n for n in names if n.startswith("crn@")]
             # The paper's method: the variant `paper` of the dynamics scenes, else the file's schedule.
             paper = [n for n in ("paper",) if n in names] or ["default"]
