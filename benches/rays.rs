@@ -131,21 +131,35 @@ fn main() {
             Vec3A::new((1.0 - y * y).sqrt() * phi.cos(), y, (1.0 - y * y).sqrt() * phi.sin())
         })
         .collect();
-    let embree = std::process::Command::new("python3").args(["-c", "import embreex, numpy"]).status().is_ok_and(|s| s.success());
+    let python = std::env::var("DIBL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let embree = std::process::Command::new(&python).args(["-c", "import embreex, numpy"]).status().is_ok_and(|s| s.success());
     println!("| scene | triangles | BVH build ms | rays | count | ours 1 thread M/s | ours 2 threads M/s | Embree 1 thread M/s | ours/Embree (1 thread) |");
     println!("|---|---:|---:|---|---:|---:|---:|---:|---:|");
+    let mut memory = Vec::new();
     for (name, mesh, cam) in cases {
         let t0 = Instant::now();
         let accel = Accel::build([&mesh]).unwrap();
         let build_ms = 1e3 * t0.elapsed().as_secs_f64();
         let rays = make_rays(&accel, &Camera::new(&cam), &lights);
+        let b = accel.bytes();
+        let per = |x: usize| x as f64 / mesh.len() as f64;
+        memory.push(format!(
+            "{name}: {:.1} MB, {:.0} bytes/triangle (nodes {:.0}, leaf packs {:.0}, shading data {:.0}); {} references for {} triangles",
+            b.total() as f64 / 1e6,
+            per(b.total()),
+            per(b.nodes),
+            per(b.leaves),
+            per(b.shading),
+            b.references,
+            mesh.len()
+        ));
         let mut embree_rates = (None, None);
         if embree {
             write_f32(&dir.join(format!("{name}_tris.f32")), mesh.triangles.iter().flat_map(|t| t.iter().flat_map(|v| v.to_array())));
             for (kind, r) in [("primary", &rays.primary), ("shadow", &rays.shadow)] {
                 write_f32(&dir.join(format!("{name}_{kind}.f32")), r.iter().flat_map(|(o, d)| [o.x, o.y, o.z, d.x, d.y, d.z]));
             }
-            let out = std::process::Command::new("python3").args(["benches/embree_rays.py", dir.to_str().unwrap(), name]).output().unwrap();
+            let out = std::process::Command::new(&python).args(["benches/embree_rays.py", dir.to_str().unwrap(), name]).output().unwrap();
             let text = String::from_utf8_lossy(&out.stdout);
             let rate = |k: &str| text.lines().find_map(|l| l.strip_prefix(k)).and_then(|v| v.trim().parse::<f64>().ok());
             embree_rates = (rate("primary"), rate("shadow"));
@@ -170,6 +184,10 @@ fn main() {
             fmt(embree_rates.1),
             ratio(s1, embree_rates.1)
         );
+    }
+    println!("\nMemory of the built `Accel`:");
+    for m in &memory {
+        println!("- {m}");
     }
     if !embree {
         println!("\nEmbree columns: install the measuring stick with `pip install embreex numpy`.");

@@ -4,8 +4,10 @@
 //! shadow rays, with an 8-lane AVX node test where the CPU has it and a leaf's triangles
 //! tested 4 at a time; closest hit nearest-child first.
 //!
-//! The triangles are stored in the BVH's leaf order, so a leaf's primitive id indexes them
-//! directly (a split triangle appears once per leaf that holds a part of it).
+//! A triangle is named by its index in the order the meshes were given: the BVH's leaves
+//! store their triangles' geometry for the tests and that index (a triangle split over
+//! several leaves keeps its one index), and the data shading reads at a hit (corners,
+//! albedo, normals) is kept once per triangle in that order.
 //!
 //! The BVH lives in a normalised frame: the scene is centred and scaled to a radius of
 //! [`LOCAL_RADIUS`], so absolute tolerances in the BVH code behave alike for scenes of 10⁻⁴
@@ -30,24 +32,46 @@ pub const LOCAL_RADIUS: f32 = 1024.0;
 pub struct Accel {
     /// The BVH, over the triangles in the normalised frame.
     pub bvh: WideBvh,
-    /// Triangles in leaf order, in the normalised frame (`(p − centre) · scale`).
+    /// Triangles in mesh order, in the normalised frame (`(p − centre) · scale`).
     pub triangles: Vec<EdgeTriangle>,
     /// Centre of the scene's bounding box (world).
     pub centre: Vec3A,
     /// World-to-normalised scale.
     pub scale: f32,
-    /// Lambertian albedo per triangle, leaf order.
+    /// Lambertian albedo per triangle, mesh order.
     pub albedo: Vec<Vec3>,
-    /// Per-corner shading normals per triangle (leaf order) where the mesh has them.
+    /// Per-corner shading normals per triangle (mesh order) where the mesh has them.
     pub normals: Vec<Option<[Vec3; 3]>>,
     /// Half the extent of the scene's bounding box's diagonal (world units), the scale of
     /// ray offsets.
     pub scene_radius: f32,
     /// World-space bounding box `(min, max)` of each mesh, for [`Accel::beam_clear`].
     pub mesh_boxes: Vec<(Vec3A, Vec3A)>,
+    /// Triangle references in the BVH's leaves (a split triangle counts once per leaf).
+    references: usize,
     /// The CPU runs the x86-64-v3 (AVX2) traversal; asked once at build. Private: it is
     /// what makes calling the AVX code sound.
     v3: bool,
+}
+
+/// What an [`Accel`] holds, in bytes (lengths, not capacities).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AccelBytes {
+    /// The tree's nodes.
+    pub nodes: usize,
+    /// The leaves' triangle packs (the geometry the traversals test).
+    pub leaves: usize,
+    /// Per-triangle data shading reads at a hit (corners, albedo, shading normals).
+    pub shading: usize,
+    /// Triangle references in the leaves (a split triangle counts once per leaf).
+    pub references: usize,
+}
+
+impl AccelBytes {
+    /// All of it.
+    pub fn total(&self) -> usize {
+        self.nodes + self.leaves + self.shading
+    }
 }
 
 /// A closest hit.
@@ -55,7 +79,7 @@ pub struct Accel {
 pub struct Hit {
     /// Distance along the unit ray.
     pub t: f32,
-    /// Triangle index in leaf order.
+    /// Triangle index in the order the meshes were given to [`Accel::build`].
     pub triangle: usize,
 }
 
@@ -93,13 +117,13 @@ impl Accel {
             }
         }
         let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(&tris, BvhBuildParams::slow_build(), &mut Duration::default());
-        let order: Vec<usize> = bvh.primitive_indices.iter().map(|&i| i as usize).collect();
-        let triangles: Vec<EdgeTriangle> = order.iter().map(|&i| EdgeTriangle::new(&tris[i])).collect();
-        let wide = WideBvh::from_cwbvh(&bvh.nodes, &triangles);
+        let triangles: Vec<EdgeTriangle> = tris.iter().map(EdgeTriangle::new).collect();
+        let wide = WideBvh::from_cwbvh(&bvh.nodes, &triangles, &bvh.primitive_indices);
         Some(Accel {
+            references: bvh.primitive_indices.len(),
             triangles,
-            albedo: order.iter().map(|&i| albedo[i]).collect(),
-            normals: order.iter().map(|&i| normals[i]).collect(),
+            albedo,
+            normals,
             centre,
             scale,
             scene_radius,
@@ -113,7 +137,29 @@ impl Accel {
     #[inline]
     pub fn intersect(&self, origin: Vec3A, dir: Vec3A) -> Option<Hit> {
         let o = self.to_local(origin);
-        self.bvh.closest_hit(&SlabRay::new(o, dir)).map(|(t, triangle)| Hit { t: t / self.scale, triangle })
+        #[cfg(target_arch = "x86_64")]
+        if self.v3 {
+            // SAFETY: the CPU has the features the function is compiled for (checked above).
+            return unsafe { self.intersect_v3(o, dir) }.map(|(t, triangle)| Hit { t: t / self.scale, triangle });
+        }
+        self.intersect_portable(o, dir).map(|(t, triangle)| Hit { t: t / self.scale, triangle })
+    }
+
+    /// The closest hit `(t, triangle)` from an origin in the normalised frame, compiled for
+    /// x86-64-v3 (see [`Accel::occluded_v3`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+    unsafe fn intersect_v3(&self, origin: Vec3A, dir: Vec3A) -> Option<(f32, usize)> {
+        let slab = SlabRay::new(origin, dir);
+        // SAFETY: this function only runs on CPUs with AVX (see `x86_64_v3`).
+        self.bvh.closest_hit(&slab, |n, tmax| unsafe { n.hit_children_entry_avx(&slab, tmax) })
+    }
+
+    /// The closest hit `(t, triangle)` from an origin in the normalised frame, for any CPU.
+    #[inline(always)]
+    pub fn intersect_portable(&self, origin: Vec3A, dir: Vec3A) -> Option<(f32, usize)> {
+        let slab = SlabRay::new(origin, dir);
+        self.bvh.closest_hit(&slab, |n, tmax| n.hit_children_entry(&slab, tmax))
     }
 
     /// True when anything lies along `origin + t·dir`, `t ≥ 0` (any-hit, early out).
@@ -185,13 +231,24 @@ impl Accel {
         })
     }
 
+    /// Bytes held, by part (see [`AccelBytes`]).
+    pub fn bytes(&self) -> AccelBytes {
+        use std::mem::size_of_val;
+        AccelBytes {
+            nodes: size_of_val(&self.bvh.nodes[..]),
+            leaves: size_of_val(&self.bvh.packs[..]),
+            shading: size_of_val(&self.triangles[..]) + size_of_val(&self.albedo[..]) + size_of_val(&self.normals[..]),
+            references: self.references,
+        }
+    }
+
     /// A world point in the BVH's normalised frame.
     #[inline]
     pub fn to_local(&self, p: Vec3A) -> Vec3A {
         (p - self.centre) * self.scale
     }
 
-    /// The corners of a triangle (leaf order) in world units (`v1`, `v2` rebuilt as `v0 + e`,
+    /// The corners of a triangle (mesh order) in world units (`v1`, `v2` rebuilt as `v0 + e`,
     /// which can differ from the mesh's corners by an ulp of the normalised frame).
     #[inline]
     pub fn world_vertices(&self, triangle: usize) -> [Vec3A; 3] {
@@ -199,7 +256,7 @@ impl Accel {
         [t.v0, t.v0 + t.e1, t.v0 + t.e2].map(|v| v / self.scale + self.centre)
     }
 
-    /// Geometric unit normal of a triangle (leaf order); its sign follows the winding.
+    /// Geometric unit normal of a triangle (mesh order); its sign follows the winding.
     #[inline]
     pub fn geometric_normal(&self, triangle: usize) -> Vec3A {
         let t = &self.triangles[triangle];
@@ -370,12 +427,9 @@ mod tests {
             assert_eq!(a.occluded(o, d), want.is_some(), "any hit of {o} {d}");
             occluded += want.is_some() as usize;
             let got = a.intersect(o, d);
-            // The same triangle, or one at the same distance (a shared edge).
-            let same = match (got, want) {
-                (Some(g), Some((t, id))) => g.triangle == id || (g.t * a.scale - t).abs() <= 1e-6 * t,
-                (g, w) => g.is_none() && w.is_none(),
-            };
-            assert!(same, "closest hit of {o} {d}: {got:?} vs {want:?}");
+            // The same distance and triangle: the nearest, on a tie the lowest index (what
+            // `min_by` keeps), whatever order the tree is walked in.
+            assert_eq!(got, want.map(|(t, triangle)| Hit { t: t / a.scale, triangle }), "closest hit of {o} {d}");
             hits += got.is_some() as usize;
         }
         // Both answers occur often, or the comparison would prove little.
@@ -407,14 +461,17 @@ mod tests {
                 }
                 let pack = &a.bvh.packs[n.child[c] as usize];
                 assert_eq!(pack.count, n.count[c] as u32);
-                for id in pack.first as usize..(pack.first + pack.count) as usize {
+                for (k, &id) in pack.ids[..pack.count as usize].iter().enumerate() {
+                    let id = id as usize;
                     let t = a.triangles[id];
+                    // The index names the mesh's triangle, and the lane holds its geometry.
+                    assert_eq!(t, original[id], "triangle {id}");
+                    let lane = |part: usize| Vec3A::new(pack.lanes[part][0][k], pack.lanes[part][1][k], pack.lanes[part][2][k]);
+                    assert_eq!(EdgeTriangle { v0: lane(0), e1: lane(1), e2: lane(2) }, t, "lane {k} of triangle {id}");
                     let vs = [t.v0, t.v0 + t.e1, t.v0 + t.e2];
                     let (lo, hi) = (vs[0].min(vs[1]).min(vs[2]), vs[0].max(vs[1]).max(vs[2]));
                     assert!(chain.iter().all(|(blo, bhi)| lo.cmple(*bhi).all() && hi.cmpge(*blo).all()), "triangle {id} misses a box");
-                    if let Some(k) = original.iter().position(|o| *o == t) {
-                        seen[k] = true;
-                    }
+                    seen[id] = true;
                 }
             }
         }
@@ -434,6 +491,7 @@ mod tests {
             let o = a.to_local(o);
             // SAFETY: checked above.
             assert_eq!(unsafe { a.occluded_v3(o, d) }, a.occluded_portable(o, d));
+            assert_eq!(unsafe { a.intersect_v3(o, d) }, a.intersect_portable(o, d));
         }
     }
 }

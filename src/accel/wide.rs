@@ -43,12 +43,13 @@ const _: () = assert!(std::mem::offset_of!(WideNode, planes) % 32 == 0);
 #[repr(C, align(16))]
 pub struct TrianglePack {
     /// `lanes[0]` the first corners, `lanes[1]` and `lanes[2]` the edges `v1 − v0` and
-    /// `v2 − v0`, each by axis; lane `k` is primitive `first + k`, unused lanes are
+    /// `v2 − v0`, each by axis; lane `k` is triangle `ids[k]`, unused lanes are
     /// degenerate (zero edges), which the test never hits.
     pub lanes: [[Vec4; 3]; 3],
-    /// The leaf's first primitive (leaf order).
-    pub first: u32,
-    /// The leaf's primitive count.
+    /// Per lane, the index of the triangle in the order the meshes were given (a triangle
+    /// split over several leaves keeps its one index), in increasing order.
+    pub ids: [u32; 3],
+    /// The leaf's triangle count.
     pub count: u32,
 }
 
@@ -99,13 +100,15 @@ impl SlabRay {
 }
 
 impl WideBvh {
-    /// Decode an obvhs CWBVH (same tree, same leaf order) over `triangles` (leaf order).
-    pub fn from_cwbvh(nodes: &[CwBvhNode], triangles: &[EdgeTriangle]) -> WideBvh {
+    /// Decode an obvhs CWBVH (same tree) over `triangles`, whose leaves hold the references
+    /// `order[first .. first + count]` (obvhs's `primitive_indices`: indices into
+    /// `triangles`).
+    pub fn from_cwbvh(nodes: &[CwBvhNode], triangles: &[EdgeTriangle], order: &[u32]) -> WideBvh {
         let mut nodes: Vec<WideNode> = nodes.iter().map(decode).collect();
         let mut packs = Vec::new();
         for n in &mut nodes {
             for c in (0..8).filter(|&c| n.inner >> c & 1 == 0 && n.count[c] > 0) {
-                packs.push(TrianglePack::new(&triangles[n.child[c] as usize..][..n.count[c] as usize], n.child[c]));
+                packs.push(TrianglePack::new(triangles, &order[n.child[c] as usize..][..n.count[c] as usize]));
                 n.child[c] = packs.len() as u32 - 1;
             }
         }
@@ -163,57 +166,73 @@ impl WideBvh {
         }
     }
 
-    /// The nearest hit `(t, primitive)` along `ray` within `[0, ∞)`. Children are visited
-    /// nearest entry first, and every box and leaf is tested against the nearest hit so far.
-    pub fn closest_hit(&self, ray: &SlabRay) -> Option<(f32, usize)> {
+    /// The nearest hit `(t, primitive)` along `ray` within `[0, ∞)`; among hits at exactly
+    /// the same `t`, the lowest primitive index, so the answer does not depend on the order
+    /// the tree is walked in (a packet walks it in another order and gives the same hit).
+    /// Children, leaves and inner nodes alike, are visited nearest entry first; a child is
+    /// skipped when its entry lies beyond the nearest hit so far, both when its parent is
+    /// tested and again when it is popped. `test(node, tmax)` is
+    /// [`WideNode::hit_children_entry`] or its AVX twin.
+    #[inline(always)]
+    pub fn closest_hit(&self, ray: &SlabRay, test: impl Fn(&WideNode, f32) -> (u32, [f32; 8])) -> Option<(f32, usize)> {
         if self.stack_need <= STACK {
-            self.closest_hit_in(&mut [0u32; STACK], ray)
+            self.closest_hit_in(&mut [(0u32, 0.0f32); STACK], ray, test)
         } else {
-            self.closest_hit_in(&mut vec![0u32; self.stack_need], ray)
+            self.closest_hit_in(&mut vec![(0u32, 0.0f32); self.stack_need], ray, test)
         }
     }
 
-    fn closest_hit_in(&self, stack: &mut [u32], ray: &SlabRay) -> Option<(f32, usize)> {
-        let (mut top, mut node) = (0usize, 0u32);
+    #[inline(always)]
+    fn closest_hit_in(
+        &self,
+        stack: &mut [(u32, f32)],
+        ray: &SlabRay,
+        test: impl Fn(&WideNode, f32) -> (u32, [f32; 8]),
+    ) -> Option<(f32, usize)> {
+        // A stack entry is (node, entry distance), a leaf's pack marked by `LEAF`.
+        let mut top = 0usize;
+        let mut next = (0u32, 0.0f32);
         let mut best: Option<(f32, usize)> = None;
         loop {
-            let n = &self.nodes[node as usize];
-            let (hits, entry) = n.hit_children_entry(ray, best.map_or(f32::INFINITY, |b| b.0));
-            let mut leaves = hits & !(n.inner as u32);
-            while leaves != 0 {
-                let c = leaves.trailing_zeros() as usize;
-                leaves &= leaves - 1;
-                if let Some(h) = self.packs[n.child[c] as usize].nearest(ray, best.map_or(f32::INFINITY, |b| b.0)) {
-                    best = Some(h);
+            let tmax = best.map_or(f32::INFINITY, |b| b.0);
+            if next.1 <= tmax {
+                if next.0 & LEAF != 0 {
+                    best = self.packs[(next.0 & !LEAF) as usize].nearest(ray, best);
+                } else {
+                    let n = &self.nodes[next.0 as usize];
+                    let (hits, entry) = test(n, tmax);
+                    // Push the hit children farthest first, so the nearest is popped next.
+                    let mut order = [(0.0f32, 0u32); 8];
+                    let mut count = 0;
+                    let mut todo = hits;
+                    while todo != 0 {
+                        let c = todo.trailing_zeros() as usize;
+                        todo &= todo - 1;
+                        let mut k = count;
+                        while k > 0 && order[k - 1].0 < entry[c] {
+                            order[k] = order[k - 1];
+                            k -= 1;
+                        }
+                        order[k] = (entry[c], n.child[c] | if n.inner >> c & 1 == 1 { 0 } else { LEAF });
+                        count += 1;
+                    }
+                    for &(e, child) in &order[..count] {
+                        stack[top] = (child, e);
+                        top += 1;
+                    }
                 }
-            }
-            // Push the inner children farthest first, so the nearest is popped next.
-            let mut order = [(0.0f32, 0u32); 8];
-            let mut count = 0;
-            let mut inner = hits & n.inner as u32;
-            while inner != 0 {
-                let c = inner.trailing_zeros() as usize;
-                inner &= inner - 1;
-                let mut k = count;
-                while k > 0 && order[k - 1].0 < entry[c] {
-                    order[k] = order[k - 1];
-                    k -= 1;
-                }
-                order[k] = (entry[c], n.child[c]);
-                count += 1;
-            }
-            for &(_, child) in &order[..count] {
-                stack[top] = child;
-                top += 1;
             }
             if top == 0 {
                 return best;
             }
             top -= 1;
-            node = stack[top];
+            next = stack[top];
         }
     }
 }
+
+/// Marks a closest-hit stack entry as a leaf's pack.
+const LEAF: u32 = 1 << 31;
 
 /// `p + extent·q` rounded down (`up == false`) or up, so the float box contains the
 /// quantised one.
@@ -271,7 +290,7 @@ impl WideNode {
 
     /// [`WideNode::hit_children`] and each child's entry distance.
     #[inline(always)]
-    fn hit_children_entry(&self, ray: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
+    pub fn hit_children_entry(&self, ray: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
         let (mut hits, mut entry) = (0u32, [0.0f32; 8]);
         for half in 0..2 {
             let mut t0 = Vec4::ZERO;
@@ -312,20 +331,48 @@ impl WideNode {
         }
         _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32
     }
+
+    /// [`WideNode::hit_children_entry`] in one 8-lane test: the same operations, operand
+    /// order and comparison, so the same mask and entry distances.
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[inline]
+    pub unsafe fn hit_children_entry_avx(&self, ray: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
+        use std::arch::x86_64::*;
+        let row = |k: usize| unsafe { _mm256_load_ps(self.planes[k].as_ptr() as *const f32) };
+        let mut t0 = _mm256_setzero_ps();
+        let mut t1 = _mm256_set1_ps(tmax);
+        for axis in 0..3 {
+            let o = _mm256_set1_ps(ray.origin[axis].x);
+            let inv = _mm256_set1_ps(ray.inv_dir[axis].x);
+            t0 = _mm256_max_ps(_mm256_mul_ps(_mm256_sub_ps(row(ray.near[axis]), o), inv), t0);
+            t1 = _mm256_min_ps(_mm256_mul_ps(_mm256_sub_ps(row(ray.near[axis] ^ 1), o), inv), t1);
+        }
+        let mut entry = [0.0f32; 8];
+        _mm256_storeu_ps(entry.as_mut_ptr(), t0);
+        (_mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32, entry)
+    }
 }
 
 impl TrianglePack {
-    /// Pack `tris` (1 to 4 triangles), the first of which is primitive `first`.
-    fn new(tris: &[EdgeTriangle], first: u32) -> TrianglePack {
+    /// Pack the triangles `triangles[ids[k]]` (1 to 3 of them), sorted by index.
+    fn new(triangles: &[EdgeTriangle], ids: &[u32]) -> TrianglePack {
+        let mut sorted = [u32::MAX; 3];
+        sorted[..ids.len()].copy_from_slice(ids);
+        sorted.sort_unstable();
         let mut lanes = [[[0.0f32; 4]; 3]; 3];
-        for (k, t) in tris.iter().enumerate() {
+        for (k, &id) in sorted[..ids.len()].iter().enumerate() {
+            let t = &triangles[id as usize];
             for (part, v) in [t.v0, t.e1, t.e2].into_iter().enumerate() {
                 for axis in 0..3 {
                     lanes[part][axis][k] = v[axis];
                 }
             }
         }
-        TrianglePack { lanes: lanes.map(|p| p.map(Vec4::from_array)), first, count: tris.len() as u32 }
+        TrianglePack { lanes: lanes.map(|p| p.map(Vec4::from_array)), ids: sorted, count: ids.len() as u32 }
     }
 
     /// Each lane's distance along `ray` and whether the ray meets that lane's triangle at
@@ -358,21 +405,23 @@ impl TrianglePack {
         (meets & t.cmpge(Vec4::ZERO) & t.cmplt(Vec4::INFINITY)).any()
     }
 
-    /// The nearest hit `(t, primitive)` with `t ∈ [0, tmax)`: what testing the pack's
-    /// triangles in order with the scalar test and keeping strictly nearer hits gives
-    /// (on a tie, the first triangle).
+    /// `best` or a nearer hit among the pack's triangles: the nearest `(t, primitive)` with
+    /// `t ∈ [0, ∞)`, on a tie in `t` the lowest primitive index (lanes run in index order,
+    /// so within the pack the first lane wins).
     #[inline(always)]
-    pub fn nearest(&self, ray: &SlabRay, tmax: f32) -> Option<(f32, usize)> {
+    pub fn nearest(&self, ray: &SlabRay, best: Option<(f32, usize)>) -> Option<(f32, usize)> {
+        let tmax = best.map_or(f32::INFINITY, |b| b.0);
         let (meets, t) = self.lanes(ray);
-        let ok = meets & t.cmpge(Vec4::ZERO) & t.cmplt(Vec4::splat(tmax));
+        let ok = meets & t.cmpge(Vec4::ZERO) & t.cmple(Vec4::splat(tmax)) & t.cmplt(Vec4::INFINITY);
         if !ok.any() {
-            return None;
+            return best;
         }
         let t = Vec4::select(ok, t, Vec4::INFINITY).to_array();
-        let mut best: Option<(f32, usize)> = None;
-        for (k, &tk) in t.iter().enumerate() {
-            if tk < best.map_or(tmax, |b| b.0) {
-                best = Some((tk, self.first as usize + k));
+        let mut best = best;
+        for (k, &tk) in t.iter().enumerate().take(3) {
+            let id = self.ids[k] as usize;
+            if best.is_none_or(|(bt, bid)| tk < bt || (tk == bt && id < bid)) && tk < f32::INFINITY {
+                best = Some((tk, id));
             }
         }
         best
@@ -411,19 +460,22 @@ mod tests {
             };
             let d = (aim - o).normalize_or(Vec3A::X);
             let want = tris.iter().any(|t| super::super::intersect(t, o, d, f32::INFINITY) < f32::INFINITY);
-            let pack = TrianglePack::new(&tris, 0);
+            let ids: Vec<u32> = (0..count as u32).collect();
+            let pack = TrianglePack::new(&tris, &ids);
             let got = pack.hit(&SlabRay::new(o, d));
             assert_eq!(got, want, "case {k}");
-            // The nearest hit, as a scalar loop keeping strictly nearer hits finds it.
-            let tmax = if k % 5 == 0 { 1.5 } else { f32::INFINITY };
-            let mut scalar: Option<(f32, usize)> = None;
+            // The nearest hit, as a scalar loop keeping nearer hits (on a tie, the lower
+            // index) finds it, starting from no hit or from one at t = 1.5 with an index
+            // above every lane's (so a lane at exactly 1.5 replaces it).
+            let start = if k % 5 == 0 { Some((1.5, usize::MAX)) } else { None };
+            let mut scalar: Option<(f32, usize)> = start;
             for (i, t) in tris.iter().enumerate() {
-                let ti = super::super::intersect(t, o, d, scalar.map_or(tmax, |b| b.0));
-                if ti < scalar.map_or(tmax, |b| b.0) {
+                let ti = super::super::intersect(t, o, d, f32::INFINITY);
+                if ti < f32::INFINITY && scalar.is_none_or(|(bt, bi)| ti < bt || (ti == bt && i < bi)) {
                     scalar = Some((ti, i));
                 }
             }
-            assert_eq!(pack.nearest(&SlabRay::new(o, d), tmax), scalar, "nearest, case {k}");
+            assert_eq!(pack.nearest(&SlabRay::new(o, d), start), scalar, "nearest, case {k}");
             if want {
                 hits += 1;
             } else {
