@@ -6,7 +6,7 @@
 //!
 //! `cargo bench --bench rays` prints a markdown table of medians over 3 runs.
 
-use dibl_ecs::accel::Accel;
+use dibl_ecs::accel::{Accel, PACKET};
 use dibl_ecs::camera::Camera;
 use dibl_ecs::geometry::{self, Mesh};
 use dibl_ecs::scene::{CameraConfig, Scene};
@@ -79,14 +79,15 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Million rays per second of `f` over `rays` in chunks of 4096, median of 3.
-fn mrays(threads: usize, rays: &[(Vec3A, Vec3A)], f: impl Fn(Vec3A, Vec3A) -> bool + Sync) -> (f64, usize) {
+/// Million rays per second of `f` over `rays` in chunks of 4096 (`f` counts a chunk's
+/// hits), median of 3.
+fn mrays(threads: usize, rays: &[(Vec3A, Vec3A)], f: impl Fn(&[(Vec3A, Vec3A)]) -> usize + Sync) -> (f64, usize) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     let mut hits = 0;
     let runs = (0..3)
         .map(|_| {
             let t0 = Instant::now();
-            hits = pool.install(|| rays.par_chunks(4096).map(|c| c.iter().filter(|r| f(r.0, r.1)).count()).sum());
+            hits = pool.install(|| rays.par_chunks(4096).map(&f).sum());
             rays.len() as f64 / t0.elapsed().as_secs_f64() / 1e6
         })
         .collect();
@@ -133,9 +134,10 @@ fn main() {
         .collect();
     let python = std::env::var("DIBL_PYTHON").unwrap_or_else(|_| "python3".into());
     let embree = std::process::Command::new(&python).args(["-c", "import embreex, numpy"]).status().is_ok_and(|s| s.success());
-    println!("| scene | triangles | BVH build ms | rays | count | ours 1 thread M/s | ours 2 threads M/s | Embree 1 thread M/s | ours/Embree (1 thread) |");
-    println!("|---|---:|---:|---|---:|---:|---:|---:|---:|");
+    println!("| scene | triangles | BVH build ms | rays | count | ours single rays, 1 thread M/s | 2 threads | ours packets of {PACKET}, 1 thread M/s | 2 threads | Embree single rays, 1 thread M/s | ours single / Embree | ours packets / Embree |");
+    println!("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     let mut memory = Vec::new();
+    let mut summary = Vec::new();
     for (name, mesh, cam) in cases {
         let t0 = Instant::now();
         let accel = Accel::build([&mesh]).unwrap();
@@ -164,32 +166,87 @@ fn main() {
             let rate = |k: &str| text.lines().find_map(|l| l.strip_prefix(k)).and_then(|v| v.trim().parse::<f64>().ok());
             embree_rates = (rate("primary"), rate("shadow"));
         }
-        let (p1, _) = mrays(1, &rays.primary, |o, d| accel.intersect(o, d).is_some());
-        let (p2, _) = mrays(2, &rays.primary, |o, d| accel.intersect(o, d).is_some());
-        let (s1, occ) = mrays(1, &rays.shadow, |o, d| accel.occluded(o, d));
-        let (s2, _) = mrays(2, &rays.shadow, |o, d| accel.occluded(o, d));
+        // The packet kernels must answer exactly as the single-ray ones.
+        let mut occ = vec![false; rays.shadow.len()];
+        accel.occluded_packets(&rays.shadow, &mut occ);
+        assert!(
+            rays.shadow.iter().zip(&occ).all(|(&(o, d), &h)| accel.occluded(o, d) == h),
+            "{name}: packet and single shadow rays differ"
+        );
+        let mut near = vec![None; rays.primary.len()];
+        accel.intersect_packets(&rays.primary, &mut near);
+        assert!(
+            rays.primary.iter().zip(&near).all(|(&(o, d), h)| accel.intersect(o, d) == *h),
+            "{name}: packet and single primary rays differ"
+        );
+        let single_primary = |c: &[(Vec3A, Vec3A)]| c.iter().filter(|r| accel.intersect(r.0, r.1).is_some()).count();
+        let packet_primary = |c: &[(Vec3A, Vec3A)]| {
+            let mut out = vec![None; c.len()];
+            accel.intersect_packets(c, &mut out);
+            out.iter().filter(|h| h.is_some()).count()
+        };
+        let single_shadow = |c: &[(Vec3A, Vec3A)]| c.iter().filter(|r| accel.occluded(r.0, r.1)).count();
+        let packet_shadow = |c: &[(Vec3A, Vec3A)]| {
+            let mut out = vec![false; c.len()];
+            accel.occluded_packets(c, &mut out);
+            out.iter().filter(|&&h| h).count()
+        };
         let fmt = |e: Option<f64>| e.map_or("n/a".to_string(), |e| format!("{e:.2}"));
         let ratio = |ours: f64, e: Option<f64>| e.map_or("n/a".to_string(), |e| format!("{:.2}×", ours / e));
-        println!(
-            "| {name} | {} | {build_ms:.1} | primary (closest hit) | {} | {p1:.2} | {p2:.2} | {} | {} |",
-            mesh.len(),
-            rays.primary.len(),
-            fmt(embree_rates.0),
-            ratio(p1, embree_rates.0)
-        );
-        println!(
-            "| {name} | {} | | shadow (any hit, {occ} occluded) | {} | {s1:.2} | {s2:.2} | {} | {} |",
-            mesh.len(),
-            rays.shadow.len(),
-            fmt(embree_rates.1),
-            ratio(s1, embree_rates.1)
-        );
+        for (kind, what, list, embree, single, packet) in [
+            (
+                "primary",
+                "closest hit".to_string(),
+                &rays.primary,
+                embree_rates.0,
+                &single_primary as &(dyn Fn(&[(Vec3A, Vec3A)]) -> usize + Sync),
+                &packet_primary as &(dyn Fn(&[(Vec3A, Vec3A)]) -> usize + Sync),
+            ),
+            (
+                "shadow",
+                format!("any hit, {} occluded", occ.iter().filter(|&&h| h).count()),
+                &rays.shadow,
+                embree_rates.1,
+                &single_shadow,
+                &packet_shadow,
+            ),
+        ] {
+            let (s1, _) = mrays(1, list, single);
+            let (s2, _) = mrays(2, list, single);
+            let (q1, _) = mrays(1, list, packet);
+            let (q2, _) = mrays(2, list, packet);
+            println!(
+                "| {name} | {} | {} | {kind} ({what}) | {} | {s1:.2} | {s2:.2} | {q1:.2} | {q2:.2} | {} | {} | {} |",
+                mesh.len(),
+                if kind == "primary" { format!("{build_ms:.1}") } else { String::new() },
+                list.len(),
+                fmt(embree),
+                ratio(s1, embree),
+                ratio(q1, embree)
+            );
+            if let Some(e) = embree {
+                summary.push((format!("{name} {kind}"), s1 / e, q1 / e));
+            }
+        }
     }
     println!("\nMemory of the built `Accel`:");
     for m in &memory {
         println!("- {m}");
     }
     if !embree {
-        println!("\nEmbree columns: install the measuring stick with `pip install embreex numpy`.");
+        println!("\nEmbree columns: install the measuring stick with `pip install embreex numpy` (and point DIBL_PYTHON at that Python).");
+        return;
+    }
+    println!(
+        "\nEmbree through embreex traces one ray per call (rtcIntersect1 / rtcOccluded1, one thread); embreex does not bind\n\
+         Embree's packet calls (rtcIntersect4/8/16, rtcOccluded4/8/16). The lines below are our packets of {PACKET}\n\
+         against those single-ray calls. Like for like, our single rays against Embree's:"
+    );
+    for (what, single, _) in &summary {
+        println!("- {what}, single rays: {single:.2}x Embree");
+    }
+    println!();
+    for (what, _, packet) in &summary {
+        println!("{what}: {packet:.2}x Embree");
     }
 }

@@ -25,6 +25,11 @@ use obvhs::BvhBuildParams;
 use std::time::Duration;
 use wide::{SlabRay, WideBvh, WideNode};
 
+/// Rays per packet of [`Accel::occluded_packets`] and [`Accel::intersect_packets`]: 16, the
+/// pixels of a row of a 16-pixel tile (or a 4×4 block), few enough that a packet's rays
+/// stay coherent deep into the tree.
+pub const PACKET: usize = 16;
+
 /// Radius of the scene in the BVH's normalised frame.
 pub const LOCAL_RADIUS: f32 = 1024.0;
 
@@ -197,6 +202,84 @@ impl Accel {
         let slab = SlabRay::new(origin, dir);
         let test = |n: &WideNode| n.hit_children(&slab, f32::INFINITY);
         self.bvh.any_hit(&slab, test)
+    }
+
+    /// [`Accel::occluded`] of every ray `rays[k] = (origin, dir)` (world units) into
+    /// `out[k]`: the same answers, computed [`PACKET`] rays at a time walking the tree
+    /// together ([`wide::WideBvh::any_hit_packet`]), which pays when the rays of a packet
+    /// are coherent (a tile's shadow rays towards one light).
+    ///
+    /// # Panics
+    /// If `out` is shorter than `rays`.
+    pub fn occluded_packets(&self, rays: &[(Vec3A, Vec3A)], out: &mut [bool]) {
+        assert!(out.len() >= rays.len(), "occluded_packets: {} answers for {} rays", out.len(), rays.len());
+        for (chunk, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
+            let mut slabs: [SlabRay; PACKET] = std::array::from_fn(|_| SlabRay::new(Vec3A::ZERO, Vec3A::X));
+            for (s, &(o, d)) in slabs.iter_mut().zip(chunk) {
+                *s = SlabRay::new(self.to_local(o), d);
+            }
+            let hits = self.occluded_packet_local(&slabs[..chunk.len()]);
+            for (k, o) in out.iter_mut().enumerate().take(chunk.len()) {
+                *o = hits >> k & 1 == 1;
+            }
+        }
+    }
+
+    /// Bit `k` set when `rays[k]` (normalised frame, at most 32) is occluded.
+    #[inline]
+    fn occluded_packet_local(&self, rays: &[SlabRay]) -> u32 {
+        #[cfg(target_arch = "x86_64")]
+        if self.v3 {
+            // SAFETY: the CPU has the features the function is compiled for (checked above).
+            return unsafe { self.occluded_packet_v3(rays) };
+        }
+        self.bvh.any_hit_packet(rays, |n, r| n.hit_children(r, f32::INFINITY))
+    }
+
+    /// [`Accel::occluded_packet_local`] compiled for x86-64-v3.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+    unsafe fn occluded_packet_v3(&self, rays: &[SlabRay]) -> u32 {
+        // SAFETY: this function only runs on CPUs with AVX (see `x86_64_v3`).
+        self.bvh.any_hit_packet(rays, |n, r| unsafe { n.hit_children_avx(r) })
+    }
+
+    /// [`Accel::intersect`] of every ray `rays[k] = (origin, dir)` (world units) into
+    /// `out[k]`: the same hits, computed [`PACKET`] rays at a time walking the tree together
+    /// ([`wide::WideBvh::closest_hit_packet`]), which pays when the rays of a packet are
+    /// coherent (neighbouring pixels' primary rays).
+    ///
+    /// # Panics
+    /// If `out` is shorter than `rays`.
+    pub fn intersect_packets(&self, rays: &[(Vec3A, Vec3A)], out: &mut [Option<Hit>]) {
+        assert!(out.len() >= rays.len(), "intersect_packets: {} answers for {} rays", out.len(), rays.len());
+        for (chunk, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
+            let mut slabs: [SlabRay; PACKET] = std::array::from_fn(|_| SlabRay::new(Vec3A::ZERO, Vec3A::X));
+            for (s, &(o, d)) in slabs.iter_mut().zip(chunk) {
+                *s = SlabRay::new(self.to_local(o), d);
+            }
+            let mut best = [None; PACKET];
+            #[cfg(target_arch = "x86_64")]
+            if self.v3 {
+                // SAFETY: the CPU has the features the function is compiled for (checked above).
+                unsafe { self.intersect_packet_v3(&slabs[..chunk.len()], &mut best) };
+            } else {
+                self.bvh.closest_hit_packet(&slabs[..chunk.len()], &mut best, |n, r, tmax| n.hit_children_entry(r, tmax));
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            self.bvh.closest_hit_packet(&slabs[..chunk.len()], &mut best, |n, r, tmax| n.hit_children_entry(r, tmax));
+            for (o, b) in out.iter_mut().zip(best) {
+                *o = b.map(|(t, triangle)| Hit { t: t / self.scale, triangle });
+            }
+        }
+    }
+
+    /// [`wide::WideBvh::closest_hit_packet`] with the AVX node test, compiled for x86-64-v3.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+    unsafe fn intersect_packet_v3(&self, rays: &[SlabRay], best: &mut [Option<(f32, usize)>]) {
+        // SAFETY: this function only runs on CPUs with AVX (see `x86_64_v3`).
+        self.bvh.closest_hit_packet(rays, best, |n, r, tmax| unsafe { n.hit_children_entry_avx(r, tmax) })
     }
 
     /// True when no ray `o + t·dir` with `o` in the box `[lo, hi]` and `t ≥ 0` can reach any
@@ -436,6 +519,43 @@ mod tests {
         assert!(occluded > 1500 && occluded < 4000 && hits == occluded, "{occluded} occluded, {hits} hits");
     }
 
+    /// Parallel bundles: from a 4×4 grid of origins on a plane above and around the soup
+    /// towards one direction each, as a tile's shadow rays towards one light.
+    fn bundles() -> Vec<(Vec3A, Vec3A)> {
+        let mut rng = stream([7, 8, 9, 10]);
+        let mut r = || uniform_f64(&mut rng) as f32 * 2.0 - 1.0;
+        let mut rays = Vec::new();
+        for _ in 0..300 {
+            let (c, d) = (Vec3A::new(r(), r(), r()) * 7.0, Vec3A::new(r(), r(), r()).normalize_or(Vec3A::Y));
+            let step = 0.05 + 0.3 * (r() + 1.0);
+            for k in 0..16 {
+                rays.push((c + Vec3A::new((k % 4) as f32, 0.0, (k / 4) as f32) * step, d));
+            }
+        }
+        rays
+    }
+
+    #[test]
+    fn packets_answer_as_single_rays() {
+        let mesh = soup();
+        let a = Accel::build([&mesh]).unwrap();
+        // Incoherent packets (random rays, 16 at a time, and a short last packet) and
+        // coherent ones.
+        for rays in [rays(&mesh), bundles()] {
+            let mut out = vec![false; rays.len()];
+            a.occluded_packets(&rays, &mut out);
+            let single: Vec<bool> = rays.iter().map(|&(o, d)| a.occluded(o, d)).collect();
+            assert_eq!(out, single);
+            let hits = single.iter().filter(|&&h| h).count();
+            assert!(hits > rays.len() / 5 && hits < rays.len() * 4 / 5, "{hits} of {} occluded", rays.len());
+            let mut nearest = vec![None; rays.len()];
+            a.intersect_packets(&rays, &mut nearest);
+            for (k, &(o, d)) in rays.iter().enumerate() {
+                assert_eq!(nearest[k], a.intersect(o, d), "ray {k}: {o} {d}");
+            }
+        }
+    }
+
     #[test]
     fn every_triangle_meets_every_box_above_it() {
         // obvhs's slow builder splits large triangles first, so a leaf may hold a triangle
@@ -492,6 +612,20 @@ mod tests {
             // SAFETY: checked above.
             assert_eq!(unsafe { a.occluded_v3(o, d) }, a.occluded_portable(o, d));
             assert_eq!(unsafe { a.intersect_v3(o, d) }, a.intersect_portable(o, d));
+        }
+        for rays in [rays(&mesh), bundles()] {
+            for chunk in rays.chunks(PACKET) {
+                let slabs: Vec<SlabRay> = chunk.iter().map(|&(o, d)| SlabRay::new(a.to_local(o), d)).collect();
+                let portable = a.bvh.any_hit_packet(&slabs, |n, r| n.hit_children(r, f32::INFINITY));
+                // SAFETY: checked above.
+                assert_eq!(unsafe { a.occluded_packet_v3(&slabs) }, portable);
+                let mut best = [None; PACKET];
+                a.bvh.closest_hit_packet(&slabs, &mut best, |n, r, tmax| n.hit_children_entry(r, tmax));
+                let mut best_v3 = [None; PACKET];
+                // SAFETY: checked above.
+                unsafe { a.intersect_packet_v3(&slabs, &mut best_v3) };
+                assert_eq!(best, best_v3);
+            }
         }
     }
 }

@@ -166,6 +166,173 @@ impl WideBvh {
         }
     }
 
+    /// Which of `rays` (at most 32) hit a triangle: bit `k` of the answer is
+    /// [`WideBvh::any_hit`] of `rays[k]` (`test` the same node test). The rays walk the tree
+    /// together, each node fetched once for all the rays that reach it: a node is tested
+    /// for every ray still live in the mask it was pushed with, and a child is pushed once
+    /// with the mask of the rays that meet its box. Each ray meets the same boxes and
+    /// triangles, with the same tests, as it would alone, so every bit is the single ray's
+    /// answer; rays found occluded drop out of every mask.
+    #[inline(always)]
+    pub fn any_hit_packet(&self, rays: &[SlabRay], test: impl Fn(&WideNode, &SlabRay) -> u32) -> u32 {
+        debug_assert!(rays.len() <= 32);
+        let live = if rays.len() == 32 { u32::MAX } else { (1u32 << rays.len()) - 1 };
+        if live == 0 {
+            return 0;
+        }
+        if self.stack_need <= STACK {
+            self.any_hit_packet_in(&mut [(0u32, 0u32); STACK], rays, live, test)
+        } else {
+            self.any_hit_packet_in(&mut vec![(0u32, 0u32); self.stack_need], rays, live, test)
+        }
+    }
+
+    #[inline(always)]
+    fn any_hit_packet_in(&self, stack: &mut [(u32, u32)], rays: &[SlabRay], live: u32, test: impl Fn(&WideNode, &SlabRay) -> u32) -> u32 {
+        let (mut top, mut next, mut done) = (0usize, (0u32, live), 0u32);
+        loop {
+            let (node, mask) = (next.0, next.1 & !done);
+            if mask != 0 {
+                let n = &self.nodes[node as usize];
+                // Per child, the rays that meet its box.
+                let mut meets = [0u32; 8];
+                let mut any = 0u32;
+                let mut todo = mask;
+                while todo != 0 {
+                    let r = todo.trailing_zeros();
+                    todo &= todo - 1;
+                    let mut hits = test(n, &rays[r as usize]);
+                    any |= hits;
+                    while hits != 0 {
+                        let c = hits.trailing_zeros() as usize;
+                        hits &= hits - 1;
+                        meets[c] |= 1 << r;
+                    }
+                }
+                let mut leaves = any & !(n.inner as u32);
+                while leaves != 0 {
+                    let c = leaves.trailing_zeros() as usize;
+                    leaves &= leaves - 1;
+                    let pack = &self.packs[n.child[c] as usize];
+                    let mut todo = meets[c] & !done;
+                    while todo != 0 {
+                        let r = todo.trailing_zeros();
+                        todo &= todo - 1;
+                        if pack.hit(&rays[r as usize]) {
+                            done |= 1 << r;
+                        }
+                    }
+                }
+                if done == live {
+                    return done;
+                }
+                let mut inner = any & n.inner as u32;
+                while inner != 0 {
+                    let c = inner.trailing_zeros() as usize;
+                    inner &= inner - 1;
+                    stack[top] = (n.child[c], meets[c]);
+                    top += 1;
+                }
+            }
+            if top == 0 {
+                return done;
+            }
+            top -= 1;
+            next = stack[top];
+        }
+    }
+
+    /// The nearest hits of `rays` (at most 32) into `best`: `best[k]` becomes what
+    /// [`WideBvh::closest_hit`] gives for `rays[k]` (`test` the same node test, here given
+    /// each ray's nearest hit so far as `tmax`). The rays walk the tree together, a child
+    /// pushed once with the mask of the rays that meet its box, children nearest first by
+    /// the smallest entry of any of those rays. Each ray tests a box against its own
+    /// nearest hit so far, and its answer, the nearest hit with ties to the lowest index,
+    /// does not depend on the order it meets the triangles in, so every `best[k]` is the
+    /// single ray's.
+    #[inline(always)]
+    pub fn closest_hit_packet(
+        &self,
+        rays: &[SlabRay],
+        best: &mut [Option<(f32, usize)>],
+        test: impl Fn(&WideNode, &SlabRay, f32) -> (u32, [f32; 8]),
+    ) {
+        debug_assert!(rays.len() <= 32 && best.len() >= rays.len());
+        let live = if rays.len() == 32 { u32::MAX } else { (1u32 << rays.len()) - 1 };
+        best[..rays.len()].fill(None);
+        if live == 0 {
+            return;
+        }
+        if self.stack_need <= STACK {
+            self.closest_hit_packet_in(&mut [(0u32, 0u32); STACK], rays, best, live, test)
+        } else {
+            self.closest_hit_packet_in(&mut vec![(0u32, 0u32); self.stack_need], rays, best, live, test)
+        }
+    }
+
+    #[inline(always)]
+    fn closest_hit_packet_in(
+        &self,
+        stack: &mut [(u32, u32)],
+        rays: &[SlabRay],
+        best: &mut [Option<(f32, usize)>],
+        live: u32,
+        test: impl Fn(&WideNode, &SlabRay, f32) -> (u32, [f32; 8]),
+    ) {
+        let (mut top, mut next) = (0usize, (0u32, live));
+        loop {
+            let (node, mask) = next;
+            if node & LEAF != 0 {
+                let pack = &self.packs[(node & !LEAF) as usize];
+                let mut todo = mask;
+                while todo != 0 {
+                    let r = todo.trailing_zeros() as usize;
+                    todo &= todo - 1;
+                    best[r] = pack.nearest(&rays[r], best[r]);
+                }
+            } else {
+                let n = &self.nodes[node as usize];
+                let (mut meets, mut key, mut any) = ([0u32; 8], [f32::INFINITY; 8], 0u32);
+                let mut todo = mask;
+                while todo != 0 {
+                    let r = todo.trailing_zeros();
+                    todo &= todo - 1;
+                    let (mut hits, entry) = test(n, &rays[r as usize], best[r as usize].map_or(f32::INFINITY, |b| b.0));
+                    any |= hits;
+                    while hits != 0 {
+                        let c = hits.trailing_zeros() as usize;
+                        hits &= hits - 1;
+                        meets[c] |= 1 << r;
+                        key[c] = key[c].min(entry[c]);
+                    }
+                }
+                // Push the hit children farthest first, so the nearest is popped next.
+                let mut order = [(0.0f32, 0u32, 0u32); 8];
+                let mut count = 0;
+                while any != 0 {
+                    let c = any.trailing_zeros() as usize;
+                    any &= any - 1;
+                    let mut k = count;
+                    while k > 0 && order[k - 1].0 < key[c] {
+                        order[k] = order[k - 1];
+                        k -= 1;
+                    }
+                    order[k] = (key[c], n.child[c] | if n.inner >> c & 1 == 1 { 0 } else { LEAF }, meets[c]);
+                    count += 1;
+                }
+                for &(_, child, m) in &order[..count] {
+                    stack[top] = (child, m);
+                    top += 1;
+                }
+            }
+            if top == 0 {
+                return;
+            }
+            top -= 1;
+            next = stack[top];
+        }
+    }
+
     /// The nearest hit `(t, primitive)` along `ray` within `[0, ∞)`; among hits at exactly
     /// the same `t`, the lowest primitive index, so the answer does not depend on the order
     /// the tree is walked in (a packet walks it in another order and gives the same hit).
