@@ -2,7 +2,9 @@
 //! compressed; its slow builder, which splits large triangles first) and that [`wide`]
 //! decodes to float boxes for the CPU, traversed by our own loops ([`wide`]): any-hit for
 //! shadow rays, with an 8-lane AVX node test where the CPU has it and a leaf's triangles
-//! tested 4 at a time; closest hit nearest-child first.
+//! tested 4 at a time; closest hit nearest child first, ties in distance to the lowest
+//! triangle index (so the answer does not depend on the walk); and both for packets of
+//! [`PACKET`] coherent rays that walk the tree together, with the single ray's answers.
 //!
 //! A triangle is named by its index in the order the meshes were given: the BVH's leaves
 //! store their triangles' geometry for the tests and that index (a triangle split over
@@ -64,7 +66,7 @@ pub struct Accel {
 pub struct AccelBytes {
     /// The tree's nodes.
     pub nodes: usize,
-    /// The leaves' triangle packs (the geometry the traversals test).
+    /// The leaves: their triangles' geometry (the traversals test) and mesh indices.
     pub leaves: usize,
     /// Per-triangle data shading reads at a hit (corners, albedo, shading normals).
     pub shading: usize,
@@ -319,7 +321,7 @@ impl Accel {
         use std::mem::size_of_val;
         AccelBytes {
             nodes: size_of_val(&self.bvh.nodes[..]),
-            leaves: size_of_val(&self.bvh.packs[..]),
+            leaves: size_of_val(&self.bvh.leaves[..]) + size_of_val(&self.bvh.ids[..]),
             shading: size_of_val(&self.triangles[..]) + size_of_val(&self.albedo[..]) + size_of_val(&self.normals[..]),
             references: self.references,
         }
@@ -579,14 +581,13 @@ mod tests {
                     todo.push((n.child[c], chain));
                     continue;
                 }
-                let pack = &a.bvh.packs[n.child[c] as usize];
-                assert_eq!(pack.count, n.count[c] as u32);
-                for (k, &id) in pack.ids[..pack.count as usize].iter().enumerate() {
+                let pack = a.bvh.pack(n.child[c], n.count[c] as usize);
+                for (k, &id) in pack.ids.iter().enumerate() {
                     let id = id as usize;
                     let t = a.triangles[id];
                     // The index names the mesh's triangle, and the lane holds its geometry.
                     assert_eq!(t, original[id], "triangle {id}");
-                    let lane = |part: usize| Vec3A::new(pack.lanes[part][0][k], pack.lanes[part][1][k], pack.lanes[part][2][k]);
+                    let lane = |part: usize| Vec3A::from_slice(&[0, 1, 2].map(|axis| pack.rows[(3 * part + axis) * pack.count + k]));
                     assert_eq!(EdgeTriangle { v0: lane(0), e1: lane(1), e2: lane(2) }, t, "lane {k} of triangle {id}");
                     let vs = [t.v0, t.v0 + t.e1, t.v0 + t.e2];
                     let (lo, hi) = (vs[0].min(vs[1]).min(vs[2]), vs[0].max(vs[1]).max(vs[2]));

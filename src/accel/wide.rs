@@ -1,16 +1,19 @@
 //! obvhs's 8-wide BVH with its child boxes decoded to `f32`, and our traversal of it: an
-//! any-hit loop for shadow rays ([`WideBvh::any_hit`]) and a closest-hit loop
-//! ([`WideBvh::closest_hit`]).
+//! any-hit loop for shadow rays ([`WideBvh::any_hit`]), a closest-hit loop
+//! ([`WideBvh::closest_hit`]), and both for packets of rays walking the tree together
+//! ([`WideBvh::any_hit_packet`], [`WideBvh::closest_hit_packet`]).
 //!
 //! A `CwBvhNode` stores each child box as 8-bit offsets from the node's corner, so every
 //! node visit converts 48 bytes to floats one lane at a time before any slab test; on a
 //! million-triangle mesh that decoding was most of a shadow ray's cost. [`WideBvh`] keeps
 //! obvhs's tree and leaf order but stores the boxes as floats, rounded outwards and padded
 //! so each contains its quantised box, in a layout two 4-lane slab tests (or one 8-lane AVX
-//! test) read directly. Each leaf's triangles are also kept as a [`TrianglePack`], lane by
-//! lane, so an any-hit ray tests a whole leaf at once. It costs 256 bytes per node instead
-//! of 80, plus 160 bytes per leaf. The loops keep their own stack, sized from the tree's
-//! depth, so no tree can overflow it.
+//! test) read directly: 256 bytes per node instead of 80. Each leaf's triangles (1 to 3)
+//! are kept in place as nine rows of floats ([`TrianglePack`]), 36 bytes a reference plus
+//! its 4-byte triangle index, so a ray tests a whole leaf at once in four lanes (a fixed
+//! 4-lane pack per leaf took 160 bytes, 90 a triangle on a grid mesh, and the leaves were
+//! most of the tree's memory). The loops keep their own stack, sized from the tree's depth,
+//! so no tree can overflow it.
 
 use super::{cross3, dot3, EdgeTriangle, EDGE_EPSILON, LOCAL_RADIUS};
 use glam::{Vec3A, Vec4};
@@ -24,7 +27,8 @@ pub struct WideNode {
     /// 4·half + 3`, the box's minimum (`side` 0) or maximum (`side` 1) along `axis`, in the
     /// BVH's normalised frame. An empty slot has the empty box `[+∞, −∞]`.
     pub planes: [[Vec4; 2]; 6],
-    /// Per child: the index of an inner child's node, or of a leaf's [`TrianglePack`].
+    /// Per child: the index of an inner child's node, or a leaf's first reference (see
+    /// [`WideBvh::leaves`]).
     pub child: [u32; 8],
     /// Per child: a leaf's primitive count (0 for inner children and empty slots).
     pub count: [u8; 8],
@@ -38,27 +42,40 @@ const _: () = assert!(std::mem::size_of::<[Vec4; 2]>() == 32);
 const _: () = assert!(std::mem::align_of::<WideNode>() % 32 == 0);
 const _: () = assert!(std::mem::offset_of!(WideNode, planes) % 32 == 0);
 
-/// The triangles of one leaf (at most 3), lane by lane, for a 4-wide any-hit test.
+/// The triangles of one leaf (1 to 3), read in place from [`WideBvh::leaves`] for a
+/// 4-lane test.
 #[derive(Clone, Copy)]
-#[repr(C, align(16))]
-pub struct TrianglePack {
-    /// `lanes[0]` the first corners, `lanes[1]` and `lanes[2]` the edges `v1 − v0` and
-    /// `v2 − v0`, each by axis; lane `k` is triangle `ids[k]`, unused lanes are
-    /// degenerate (zero edges), which the test never hits.
-    pub lanes: [[Vec4; 3]; 3],
+pub struct TrianglePack<'a> {
+    /// From the leaf's first float on: nine rows of `count` floats, the first corners' x,
+    /// y, z, then the edges `v1 − v0` and `v2 − v0` by axis; lane `k` of every row is
+    /// triangle `ids[k]`. A row is read four floats at a time, so a lane past `count` reads
+    /// the next row (or the padding at the end), and is masked off.
+    pub rows: &'a [f32],
     /// Per lane, the index of the triangle in the order the meshes were given (a triangle
-    /// split over several leaves keeps its one index), in increasing order.
-    pub ids: [u32; 3],
+    /// split over several leaves keeps its one index).
+    pub ids: &'a [u32],
     /// The leaf's triangle count.
-    pub count: u32,
+    pub count: usize,
 }
+
+/// Floats of padding at the end of [`WideBvh::leaves`], so a 4-float read of a leaf's last
+/// row stays inside.
+const LEAF_PAD: usize = 3;
+
+/// Bits of a leaf's first reference in a closest-hit stack entry (the count and [`LEAF`]
+/// take the top three).
+const FIRST_BITS: u32 = 29;
 
 /// The decoded tree; `nodes[0]` is the root.
 pub struct WideBvh {
     /// Nodes in obvhs's order.
     pub nodes: Vec<WideNode>,
-    /// One pack per leaf, in the order the leaves appear in `nodes`.
-    pub packs: Vec<TrianglePack>,
+    /// Every leaf's triangles, 36 bytes a reference, at `9 · first` for the leaf of
+    /// references `first .. first + count` (see [`TrianglePack::rows`]), then [`LEAF_PAD`]
+    /// zeros.
+    pub leaves: Vec<f32>,
+    /// Per reference, the triangle's index in mesh order (obvhs's `primitive_indices`).
+    pub ids: Vec<u32>,
     /// Traversal stack entries a loop can need: `7·depth + 1` (a visited node leaves at
     /// most 7 siblings behind per level).
     stack_need: usize,
@@ -104,12 +121,17 @@ impl WideBvh {
     /// `order[first .. first + count]` (obvhs's `primitive_indices`: indices into
     /// `triangles`).
     pub fn from_cwbvh(nodes: &[CwBvhNode], triangles: &[EdgeTriangle], order: &[u32]) -> WideBvh {
-        let mut nodes: Vec<WideNode> = nodes.iter().map(decode).collect();
-        let mut packs = Vec::new();
-        for n in &mut nodes {
+        let nodes: Vec<WideNode> = nodes.iter().map(decode).collect();
+        assert!(order.len() < 1 << FIRST_BITS, "{} triangle references: more than a closest-hit stack entry can name", order.len());
+        // A CWBVH's leaves cover the references once each, as ranges.
+        let mut leaves = vec![0.0f32; 9 * order.len() + LEAF_PAD];
+        for n in &nodes {
             for c in (0..8).filter(|&c| n.inner >> c & 1 == 0 && n.count[c] > 0) {
-                packs.push(TrianglePack::new(triangles, &order[n.child[c] as usize..][..n.count[c] as usize]));
-                n.child[c] = packs.len() as u32 - 1;
+                let (first, count) = (n.child[c] as usize, n.count[c] as usize);
+                write_leaf(
+                    &mut leaves[9 * first..9 * (first + count)],
+                    order[first..first + count].iter().map(|&i| &triangles[i as usize]),
+                );
             }
         }
         // Depth by a walk from the root, not relying on the order of the nodes.
@@ -119,7 +141,14 @@ impl WideBvh {
             let n = &nodes[i as usize];
             todo.extend((0..8).filter(|c| n.inner >> c & 1 == 1).map(|c| (n.child[c], d + 1)));
         }
-        WideBvh { stack_need: 7 * depth + 1, nodes, packs }
+        WideBvh { stack_need: 7 * depth + 1, nodes, leaves, ids: order.to_vec() }
+    }
+
+    /// The leaf of references `first .. first + count`.
+    #[inline(always)]
+    pub fn pack(&self, first: u32, count: usize) -> TrianglePack<'_> {
+        let first = first as usize;
+        TrianglePack { rows: &self.leaves[9 * first..9 * (first + count) + LEAF_PAD], ids: &self.ids[first..first + count], count }
     }
 
     /// True when `ray` hits a triangle in a leaf of the children `test` reports (a
@@ -127,7 +156,7 @@ impl WideBvh {
     /// particular order (which does not matter for a yes/no answer).
     #[inline(always)]
     pub fn any_hit(&self, ray: &SlabRay, test: impl Fn(&WideNode) -> u32) -> bool {
-        let hit = |pack: u32| self.packs[pack as usize].hit(ray);
+        let hit = |c: (u32, u8)| self.pack(c.0, c.1 as usize).hit(ray);
         if self.stack_need <= STACK {
             self.any_hit_in(&mut [0u32; STACK], test, hit)
         } else {
@@ -137,7 +166,7 @@ impl WideBvh {
 
     /// [`WideBvh::any_hit`] with a given stack of at least `stack_need` entries.
     #[inline(always)]
-    fn any_hit_in(&self, stack: &mut [u32], test: impl Fn(&WideNode) -> u32, hit: impl Fn(u32) -> bool) -> bool {
+    fn any_hit_in(&self, stack: &mut [u32], test: impl Fn(&WideNode) -> u32, hit: impl Fn((u32, u8)) -> bool) -> bool {
         let mut top = 0usize;
         let mut node = 0u32;
         loop {
@@ -147,7 +176,7 @@ impl WideBvh {
             while leaves != 0 {
                 let c = leaves.trailing_zeros() as usize;
                 leaves &= leaves - 1;
-                if hit(n.child[c]) {
+                if hit((n.child[c], n.count[c])) {
                     return true;
                 }
             }
@@ -213,7 +242,7 @@ impl WideBvh {
                 while leaves != 0 {
                     let c = leaves.trailing_zeros() as usize;
                     leaves &= leaves - 1;
-                    let pack = &self.packs[n.child[c] as usize];
+                    let pack = self.pack(n.child[c], n.count[c] as usize);
                     let mut todo = meets[c] & !done;
                     while todo != 0 {
                         let r = todo.trailing_zeros();
@@ -283,7 +312,7 @@ impl WideBvh {
         loop {
             let (node, mask) = next;
             if node & LEAF != 0 {
-                let pack = &self.packs[(node & !LEAF) as usize];
+                let pack = self.pack(node & ((1 << FIRST_BITS) - 1), (node >> FIRST_BITS & 3) as usize);
                 let mut todo = mask;
                 while todo != 0 {
                     let r = todo.trailing_zeros() as usize;
@@ -317,7 +346,7 @@ impl WideBvh {
                         order[k] = order[k - 1];
                         k -= 1;
                     }
-                    order[k] = (key[c], n.child[c] | if n.inner >> c & 1 == 1 { 0 } else { LEAF }, meets[c]);
+                    order[k] = (key[c], n.stack_entry(c), meets[c]);
                     count += 1;
                 }
                 for &(_, child, m) in &order[..count] {
@@ -356,7 +385,7 @@ impl WideBvh {
         ray: &SlabRay,
         test: impl Fn(&WideNode, f32) -> (u32, [f32; 8]),
     ) -> Option<(f32, usize)> {
-        // A stack entry is (node, entry distance), a leaf's pack marked by `LEAF`.
+        // A stack entry is (node or leaf, entry distance), see `WideNode::stack_entry`.
         let mut top = 0usize;
         let mut next = (0u32, 0.0f32);
         let mut best: Option<(f32, usize)> = None;
@@ -364,7 +393,7 @@ impl WideBvh {
             let tmax = best.map_or(f32::INFINITY, |b| b.0);
             if next.1 <= tmax {
                 if next.0 & LEAF != 0 {
-                    best = self.packs[(next.0 & !LEAF) as usize].nearest(ray, best);
+                    best = self.pack(next.0 & ((1 << FIRST_BITS) - 1), (next.0 >> FIRST_BITS & 3) as usize).nearest(ray, best);
                 } else {
                     let n = &self.nodes[next.0 as usize];
                     let (hits, entry) = test(n, tmax);
@@ -380,7 +409,7 @@ impl WideBvh {
                             order[k] = order[k - 1];
                             k -= 1;
                         }
-                        order[k] = (entry[c], n.child[c] | if n.inner >> c & 1 == 1 { 0 } else { LEAF });
+                        order[k] = (entry[c], n.stack_entry(c));
                         count += 1;
                     }
                     for &(e, child) in &order[..count] {
@@ -398,8 +427,20 @@ impl WideBvh {
     }
 }
 
-/// Marks a closest-hit stack entry as a leaf's pack.
+/// Marks a closest-hit stack entry as a leaf.
 const LEAF: u32 = 1 << 31;
+
+/// Write triangles (1 to 3) as a leaf's nine rows (see [`TrianglePack::rows`]).
+fn write_leaf<'a>(out: &mut [f32], tris: impl ExactSizeIterator<Item = &'a EdgeTriangle>) {
+    let count = tris.len();
+    for (k, t) in tris.enumerate() {
+        for (part, v) in [t.v0, t.e1, t.e2].into_iter().enumerate() {
+            for axis in 0..3 {
+                out[(3 * part + axis) * count + k] = v[axis];
+            }
+        }
+    }
+}
 
 /// `p + extent·q` rounded down (`up == false`) or up, so the float box contains the
 /// quantised one.
@@ -449,6 +490,17 @@ fn decode(n: &CwBvhNode) -> WideNode {
 }
 
 impl WideNode {
+    /// Child `c` as a closest-hit stack entry: an inner child's node index, or a leaf's
+    /// first reference with its count in bits 29–30 and [`LEAF`] set.
+    #[inline(always)]
+    fn stack_entry(&self, c: usize) -> u32 {
+        if self.inner >> c & 1 == 1 {
+            self.child[c]
+        } else {
+            LEAF | (self.count[c] as u32) << FIRST_BITS | self.child[c]
+        }
+    }
+
     /// Bit `c` set when `ray` meets child `c`'s box within `[0, tmax]`.
     #[inline(always)]
     pub fn hit_children(&self, ray: &SlabRay, tmax: f32) -> u32 {
@@ -524,35 +576,20 @@ impl WideNode {
     }
 }
 
-impl TrianglePack {
-    /// Pack the triangles `triangles[ids[k]]` (1 to 3 of them), sorted by index.
-    fn new(triangles: &[EdgeTriangle], ids: &[u32]) -> TrianglePack {
-        let mut sorted = [u32::MAX; 3];
-        sorted[..ids.len()].copy_from_slice(ids);
-        sorted.sort_unstable();
-        let mut lanes = [[[0.0f32; 4]; 3]; 3];
-        for (k, &id) in sorted[..ids.len()].iter().enumerate() {
-            let t = &triangles[id as usize];
-            for (part, v) in [t.v0, t.e1, t.e2].into_iter().enumerate() {
-                for axis in 0..3 {
-                    lanes[part][axis][k] = v[axis];
-                }
-            }
-        }
-        TrianglePack { lanes: lanes.map(|p| p.map(Vec4::from_array)), ids: sorted, count: ids.len() as u32 }
-    }
-
+impl TrianglePack<'_> {
     /// Each lane's distance along `ray` and whether the ray meets that lane's triangle at
     /// all (any `t`): the test of [`super::intersect`] in four lanes, with every product,
     /// sum and comparison as it computes them (the same [`cross3`] and [`dot3`]), so a lane
     /// answers exactly as the scalar test does.
     #[inline(always)]
     fn lanes(&self, ray: &SlabRay) -> (glam::BVec4A, Vec4) {
-        let [v0, e1, e2] = self.lanes;
+        let row = |r: usize| Vec4::from_slice(&self.rows[r * self.count..r * self.count + 4]);
+        let (v0, e1, e2) = ([row(0), row(1), row(2)], [row(3), row(4), row(5)], [row(6), row(7), row(8)]);
         let d = ray.dir;
         let p = cross3(d, e2);
         let det = dot3(e1, p);
-        let valid = det.cmpne(Vec4::ZERO) & det.abs().cmplt(Vec4::INFINITY);
+        let lane = Vec4::new(0.0, 1.0, 2.0, 3.0).cmplt(Vec4::splat(self.count as f32));
+        let valid = lane & det.cmpne(Vec4::ZERO) & det.abs().cmplt(Vec4::INFINITY);
         let (sign, abs_det) = (det.signum(), det.abs());
         let slack = Vec4::splat(EDGE_EPSILON) * abs_det;
         let s = [ray.origin[0] - v0[0], ray.origin[1] - v0[1], ray.origin[2] - v0[2]];
@@ -573,8 +610,7 @@ impl TrianglePack {
     }
 
     /// `best` or a nearer hit among the pack's triangles: the nearest `(t, primitive)` with
-    /// `t ∈ [0, ∞)`, on a tie in `t` the lowest primitive index (lanes run in index order,
-    /// so within the pack the first lane wins).
+    /// `t ∈ [0, ∞)`, on a tie in `t` the lowest primitive index.
     #[inline(always)]
     pub fn nearest(&self, ray: &SlabRay, best: Option<(f32, usize)>) -> Option<(f32, usize)> {
         let tmax = best.map_or(f32::INFINITY, |b| b.0);
@@ -585,7 +621,7 @@ impl TrianglePack {
         }
         let t = Vec4::select(ok, t, Vec4::INFINITY).to_array();
         let mut best = best;
-        for (k, &tk) in t.iter().enumerate().take(3) {
+        for (k, &tk) in t.iter().enumerate().take(self.count) {
             let id = self.ids[k] as usize;
             if best.is_none_or(|(bt, bid)| tk < bt || (tk == bt && id < bid)) && tk < f32::INFINITY {
                 best = Some((tk, id));
@@ -628,7 +664,9 @@ mod tests {
             let d = (aim - o).normalize_or(Vec3A::X);
             let want = tris.iter().any(|t| super::super::intersect(t, o, d, f32::INFINITY) < f32::INFINITY);
             let ids: Vec<u32> = (0..count as u32).collect();
-            let pack = TrianglePack::new(&tris, &ids);
+            let mut rows = vec![0.0; 9 * count + LEAF_PAD];
+            write_leaf(&mut rows, tris.iter());
+            let pack = TrianglePack { rows: &rows, ids: &ids, count };
             let got = pack.hit(&SlabRay::new(o, d));
             assert_eq!(got, want, "case {k}");
             // The nearest hit, as a scalar loop keeping nearer hits (on a tie, the lower
