@@ -1,9 +1,12 @@
 """Embree's rays per second on the triangles and rays `cargo bench --bench rays` wrote.
 
-A measuring stick for benches/rays.rs, not a dependency: `pip install embreex numpy`.
-Usage: python3 benches/embree_rays.py DIR NAME  (reads DIR/NAME_{tris,primary,shadow}.f32)
-Prints `primary <M rays/s>` and `shadow <M rays/s>`, single-threaded (embreex traces a
-batch with one thread), median of 3 runs.
+A measuring stick for benches/rays.rs, not a dependency: `pip install embreex numpy` into
+a virtual environment and point DIBL_PYTHON at its python (the bench runs this script with
+it). Usage: python3 benches/embree_rays.py DIR NAME  (reads DIR/NAME_{tris,primary,shadow}.f32)
+Prints `primary <M rays/s>` and `shadow <M rays/s>`, median of 3 runs. embreex's
+`EmbreeScene.run` loops over the batch on one thread calling Embree 4's single-ray API,
+rtcIntersect1 (INTERSECT) or rtcOccluded1 (OCCLUDED); it binds none of Embree's packet
+calls (rtcIntersect4/8/16, rtcOccluded4/8/16).
 """
 import sys
 import time

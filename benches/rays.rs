@@ -1,10 +1,15 @@
-//! Ray-tracing benchmark: primary and shadow rays per second through `Accel` (our traversal of an obvhs-built BVH)
-//! on the bundled church scene and on a generated ≥ 1 M-triangle mesh, with 1 and 2
-//! threads, beside Embree on the same triangles and rays when the Python package `embreex`
-//! is installed (`pip install embreex numpy`; `benches/embree_rays.py` is the measuring
-//! stick, not a dependency).
+//! Ray-tracing benchmark: primary and shadow rays per second through `Accel` (our traversal
+//! of an obvhs-built BVH), one ray at a time and in packets of `PACKET` consecutive rays
+//! (`intersect_packets`, `occluded_packets`; checked ray by ray to give the single-ray
+//! answers), on the bundled church scene and on a generated ≥ 1 M-triangle mesh, with 1
+//! and 2 threads, beside Embree on the same triangles and rays when the Python package
+//! `embreex` is installed (`python3 -m venv V && V/bin/pip install embreex numpy`, then
+//! `DIBL_PYTHON=V/bin/python`; `benches/embree_rays.py` is the measuring stick, not a
+//! dependency). Embree runs its single-ray calls (all embreex binds).
 //!
-//! `cargo bench --bench rays` prints a markdown table of medians over 3 runs.
+//! `cargo bench --bench rays` prints a markdown table of medians over 3 runs, the memory
+//! of the built `Accel` per triangle, and ends with one line per mesh and ray kind:
+//! `<mesh> <primary|shadow>: <X>x Embree` (our packets against Embree's single rays).
 
 use dibl_ecs::accel::{Accel, PACKET};
 use dibl_ecs::camera::Camera;
@@ -146,7 +151,7 @@ fn main() {
         let b = accel.bytes();
         let per = |x: usize| x as f64 / mesh.len() as f64;
         memory.push(format!(
-            "{name}: {:.1} MB, {:.0} bytes/triangle (nodes {:.0}, leaf packs {:.0}, shading data {:.0}); {} references for {} triangles",
+            "{name}: {:.1} MB, {:.0} bytes/triangle (nodes {:.0}, leaves {:.0}, shading data {:.0}); {} references for {} triangles",
             b.total() as f64 / 1e6,
             per(b.total()),
             per(b.nodes),
