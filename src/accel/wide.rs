@@ -180,13 +180,7 @@ impl WideBvh {
                     return true;
                 }
             }
-            let mut inner = hits & n.inner as u32;
-            while inner != 0 {
-                let c = inner.trailing_zeros() as usize;
-                inner &= inner - 1;
-                stack[top] = n.child[c];
-                top += 1;
-            }
+            push_each(stack, &mut top, hits & n.inner as u32, |c| n.child[c]);
             if top == 0 {
                 return false;
             }
@@ -223,21 +217,7 @@ impl WideBvh {
             let (node, mask) = (next.0, next.1 & !done);
             if mask != 0 {
                 let n = &self.nodes[node as usize];
-                // Per child, the rays that meet its box.
-                let mut meets = [0u32; 8];
-                let mut any = 0u32;
-                let mut todo = mask;
-                while todo != 0 {
-                    let r = todo.trailing_zeros();
-                    todo &= todo - 1;
-                    let mut hits = test(n, &rays[r as usize]);
-                    any |= hits;
-                    while hits != 0 {
-                        let c = hits.trailing_zeros() as usize;
-                        hits &= hits - 1;
-                        meets[c] |= 1 << r;
-                    }
-                }
+                let (meets, any) = children_met(mask, |r| test(n, &rays[r]));
                 let mut leaves = any & !(n.inner as u32);
                 while leaves != 0 {
                     let c = leaves.trailing_zeros() as usize;
@@ -255,13 +235,7 @@ impl WideBvh {
                 if done == live {
                     return done;
                 }
-                let mut inner = any & n.inner as u32;
-                while inner != 0 {
-                    let c = inner.trailing_zeros() as usize;
-                    inner &= inner - 1;
-                    stack[top] = (n.child[c], meets[c]);
-                    top += 1;
-                }
+                push_each(stack, &mut top, any & n.inner as u32, |c| (n.child[c], meets[c]));
             }
             if top == 0 {
                 return done;
@@ -321,38 +295,18 @@ impl WideBvh {
                 }
             } else {
                 let n = &self.nodes[node as usize];
-                let (mut meets, mut key, mut any) = ([0u32; 8], [f32::INFINITY; 8], 0u32);
-                let mut todo = mask;
-                while todo != 0 {
-                    let r = todo.trailing_zeros();
-                    todo &= todo - 1;
-                    let (mut hits, entry) = test(n, &rays[r as usize], best[r as usize].map_or(f32::INFINITY, |b| b.0));
-                    any |= hits;
-                    while hits != 0 {
-                        let c = hits.trailing_zeros() as usize;
-                        hits &= hits - 1;
-                        meets[c] |= 1 << r;
-                        key[c] = key[c].min(entry[c]);
+                // Each child's key: the smallest entry of the rays that meet it.
+                let mut key = [f32::INFINITY; 8];
+                let (meets, any) = children_met(mask, |r| {
+                    let (hits, entry) = test(n, &rays[r], best[r].map_or(f32::INFINITY, |b| b.0));
+                    for (c, k) in key.iter_mut().enumerate() {
+                        if hits >> c & 1 == 1 {
+                            *k = k.min(entry[c]);
+                        }
                     }
-                }
-                // Push the hit children farthest first, so the nearest is popped next.
-                let mut order = [(0.0f32, 0u32, 0u32); 8];
-                let mut count = 0;
-                while any != 0 {
-                    let c = any.trailing_zeros() as usize;
-                    any &= any - 1;
-                    let mut k = count;
-                    while k > 0 && order[k - 1].0 < key[c] {
-                        order[k] = order[k - 1];
-                        k -= 1;
-                    }
-                    order[k] = (key[c], n.stack_entry(c), meets[c]);
-                    count += 1;
-                }
-                for &(_, child, m) in &order[..count] {
-                    stack[top] = (child, m);
-                    top += 1;
-                }
+                    hits
+                });
+                push_nearest_last(stack, &mut top, any, &key, |c| (n.stack_entry(c), meets[c]));
             }
             if top == 0 {
                 return;
@@ -397,25 +351,7 @@ impl WideBvh {
                 } else {
                     let n = &self.nodes[next.0 as usize];
                     let (hits, entry) = test(n, tmax);
-                    // Push the hit children farthest first, so the nearest is popped next.
-                    let mut order = [(0.0f32, 0u32); 8];
-                    let mut count = 0;
-                    let mut todo = hits;
-                    while todo != 0 {
-                        let c = todo.trailing_zeros() as usize;
-                        todo &= todo - 1;
-                        let mut k = count;
-                        while k > 0 && order[k - 1].0 < entry[c] {
-                            order[k] = order[k - 1];
-                            k -= 1;
-                        }
-                        order[k] = (entry[c], n.stack_entry(c));
-                        count += 1;
-                    }
-                    for &(e, child) in &order[..count] {
-                        stack[top] = (child, e);
-                        top += 1;
-                    }
+                    push_nearest_last(stack, &mut top, hits, &entry, |c| (n.stack_entry(c), entry[c]));
                 }
             }
             if top == 0 {
@@ -425,6 +361,60 @@ impl WideBvh {
             next = stack[top];
         }
     }
+}
+
+/// Push `entry(c)` for every set bit `c` of `bits`, farthest `key[c]` first (equal keys in
+/// bit order), so the nearest is popped next.
+#[inline(always)]
+fn push_nearest_last<T>(stack: &mut [T], top: &mut usize, mut bits: u32, key: &[f32; 8], entry: impl Fn(usize) -> T) {
+    let mut order = [(0.0f32, 0usize); 8];
+    let mut count = 0;
+    while bits != 0 {
+        let c = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        let mut k = count;
+        while k > 0 && order[k - 1].0 < key[c] {
+            order[k] = order[k - 1];
+            k -= 1;
+        }
+        order[k] = (key[c], c);
+        count += 1;
+    }
+    for &(_, c) in &order[..count] {
+        stack[*top] = entry(c);
+        *top += 1;
+    }
+}
+
+/// Push `entry(c)` for every set bit `c` of `bits`, lowest first.
+#[inline(always)]
+fn push_each<T>(stack: &mut [T], top: &mut usize, mut bits: u32, entry: impl Fn(usize) -> T) {
+    while bits != 0 {
+        let c = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        stack[*top] = entry(c);
+        *top += 1;
+    }
+}
+
+/// Per child of a node, the rays of `mask` whose node test (`test(ray)`, a child mask)
+/// reports it, and the union of the tests.
+#[inline(always)]
+fn children_met(mask: u32, mut test: impl FnMut(usize) -> u32) -> ([u32; 8], u32) {
+    let (mut meets, mut any) = ([0u32; 8], 0u32);
+    let mut todo = mask;
+    while todo != 0 {
+        let r = todo.trailing_zeros();
+        todo &= todo - 1;
+        let mut hits = test(r as usize);
+        any |= hits;
+        while hits != 0 {
+            let c = hits.trailing_zeros() as usize;
+            hits &= hits - 1;
+            meets[c] |= 1 << r;
+        }
+    }
+    (meets, any)
 }
 
 /// Marks a closest-hit stack entry as a leaf.
