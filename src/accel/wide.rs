@@ -1,16 +1,19 @@
 //! obvhs's 8-wide BVH with its child boxes decoded to `f32`, and our traversal of it: an
-//! any-hit loop for shadow rays ([`WideBvh::any_hit`]) and a closest-hit loop
-//! ([`WideBvh::closest_hit`]).
+//! any-hit loop for shadow rays ([`WideBvh::any_hit`]), a closest-hit loop
+//! ([`WideBvh::closest_hit`]), and both for packets of rays walking the tree together
+//! ([`WideBvh::any_hit_packet`], [`WideBvh::closest_hit_packet`]).
 //!
 //! A `CwBvhNode` stores each child box as 8-bit offsets from the node's corner, so every
 //! node visit converts 48 bytes to floats one lane at a time before any slab test; on a
 //! million-triangle mesh that decoding was most of a shadow ray's cost. [`WideBvh`] keeps
 //! obvhs's tree and leaf order but stores the boxes as floats, rounded outwards and padded
 //! so each contains its quantised box, in a layout two 4-lane slab tests (or one 8-lane AVX
-//! test) read directly. Each leaf's triangles are also kept as a [`TrianglePack`], lane by
-//! lane, so an any-hit ray tests a whole leaf at once. It costs 256 bytes per node instead
-//! of 80, plus 160 bytes per leaf. The loops keep their own stack, sized from the tree's
-//! depth, so no tree can overflow it.
+//! test) read directly: 256 bytes per node instead of 80. Each leaf's triangles (1 to 3)
+//! are kept in place as nine rows of floats ([`TrianglePack`]), 36 bytes a reference plus
+//! its 4-byte triangle index, so a ray tests a whole leaf at once in four lanes (a fixed
+//! 4-lane pack per leaf took 160 bytes, 90 a triangle on a grid mesh, and the leaves were
+//! most of the tree's memory). The loops keep their own stack, sized from the tree's depth,
+//! so no tree can overflow it.
 
 use super::{cross3, dot3, EdgeTriangle, EDGE_EPSILON, LOCAL_RADIUS};
 use glam::{Vec3A, Vec4};
@@ -24,7 +27,8 @@ pub struct WideNode {
     /// 4·half + 3`, the box's minimum (`side` 0) or maximum (`side` 1) along `axis`, in the
     /// BVH's normalised frame. An empty slot has the empty box `[+∞, −∞]`.
     pub planes: [[Vec4; 2]; 6],
-    /// Per child: the index of an inner child's node, or of a leaf's [`TrianglePack`].
+    /// Per child: the index of an inner child's node, or a leaf's first reference (see
+    /// [`WideBvh::leaves`]).
     pub child: [u32; 8],
     /// Per child: a leaf's primitive count (0 for inner children and empty slots).
     pub count: [u8; 8],
@@ -38,26 +42,40 @@ const _: () = assert!(std::mem::size_of::<[Vec4; 2]>() == 32);
 const _: () = assert!(std::mem::align_of::<WideNode>() % 32 == 0);
 const _: () = assert!(std::mem::offset_of!(WideNode, planes) % 32 == 0);
 
-/// The triangles of one leaf (at most 3), lane by lane, for a 4-wide any-hit test.
+/// The triangles of one leaf (1 to 3), read in place from [`WideBvh::leaves`] for a
+/// 4-lane test.
 #[derive(Clone, Copy)]
-#[repr(C, align(16))]
-pub struct TrianglePack {
-    /// `lanes[0]` the first corners, `lanes[1]` and `lanes[2]` the edges `v1 − v0` and
-    /// `v2 − v0`, each by axis; lane `k` is primitive `first + k`, unused lanes are
-    /// degenerate (zero edges), which the test never hits.
-    pub lanes: [[Vec4; 3]; 3],
-    /// The leaf's first primitive (leaf order).
-    pub first: u32,
-    /// The leaf's primitive count.
-    pub count: u32,
+pub struct TrianglePack<'a> {
+    /// From the leaf's first float on: nine rows of `count` floats, the first corners' x,
+    /// y, z, then the edges `v1 − v0` and `v2 − v0` by axis; lane `k` of every row is
+    /// triangle `ids[k]`. A row is read four floats at a time, so a lane past `count` reads
+    /// the next row (or the padding at the end), and is masked off.
+    pub rows: &'a [f32],
+    /// Per lane, the index of the triangle in the order the meshes were given (a triangle
+    /// split over several leaves keeps its one index).
+    pub ids: &'a [u32],
+    /// The leaf's triangle count.
+    pub count: usize,
 }
+
+/// Floats of padding at the end of [`WideBvh::leaves`], so a 4-float read of a leaf's last
+/// row stays inside.
+const LEAF_PAD: usize = 3;
+
+/// Bits of a leaf's first reference in a closest-hit stack entry (the count and [`LEAF`]
+/// take the top three).
+const FIRST_BITS: u32 = 29;
 
 /// The decoded tree; `nodes[0]` is the root.
 pub struct WideBvh {
     /// Nodes in obvhs's order.
     pub nodes: Vec<WideNode>,
-    /// One pack per leaf, in the order the leaves appear in `nodes`.
-    pub packs: Vec<TrianglePack>,
+    /// Every leaf's triangles, 36 bytes a reference, at `9 · first` for the leaf of
+    /// references `first .. first + count` (see [`TrianglePack::rows`]), then [`LEAF_PAD`]
+    /// zeros.
+    pub leaves: Vec<f32>,
+    /// Per reference, the triangle's index in mesh order (obvhs's `primitive_indices`).
+    pub ids: Vec<u32>,
     /// Traversal stack entries a loop can need: `7·depth + 1` (a visited node leaves at
     /// most 7 siblings behind per level).
     stack_need: usize,
@@ -99,14 +117,21 @@ impl SlabRay {
 }
 
 impl WideBvh {
-    /// Decode an obvhs CWBVH (same tree, same leaf order) over `triangles` (leaf order).
-    pub fn from_cwbvh(nodes: &[CwBvhNode], triangles: &[EdgeTriangle]) -> WideBvh {
-        let mut nodes: Vec<WideNode> = nodes.iter().map(decode).collect();
-        let mut packs = Vec::new();
-        for n in &mut nodes {
+    /// Decode an obvhs CWBVH (same tree) over `triangles`, whose leaves hold the references
+    /// `order[first .. first + count]` (obvhs's `primitive_indices`: indices into
+    /// `triangles`).
+    pub fn from_cwbvh(nodes: &[CwBvhNode], triangles: &[EdgeTriangle], order: &[u32]) -> WideBvh {
+        let nodes: Vec<WideNode> = nodes.iter().map(decode).collect();
+        assert!(order.len() < 1 << FIRST_BITS, "{} triangle references: more than a closest-hit stack entry can name", order.len());
+        // A CWBVH's leaves cover the references once each, as ranges.
+        let mut leaves = vec![0.0f32; 9 * order.len() + LEAF_PAD];
+        for n in &nodes {
             for c in (0..8).filter(|&c| n.inner >> c & 1 == 0 && n.count[c] > 0) {
-                packs.push(TrianglePack::new(&triangles[n.child[c] as usize..][..n.count[c] as usize], n.child[c]));
-                n.child[c] = packs.len() as u32 - 1;
+                let (first, count) = (n.child[c] as usize, n.count[c] as usize);
+                write_leaf(
+                    &mut leaves[9 * first..9 * (first + count)],
+                    order[first..first + count].iter().map(|&i| &triangles[i as usize]),
+                );
             }
         }
         // Depth by a walk from the root, not relying on the order of the nodes.
@@ -116,7 +141,14 @@ impl WideBvh {
             let n = &nodes[i as usize];
             todo.extend((0..8).filter(|c| n.inner >> c & 1 == 1).map(|c| (n.child[c], d + 1)));
         }
-        WideBvh { stack_need: 7 * depth + 1, nodes, packs }
+        WideBvh { stack_need: 7 * depth + 1, nodes, leaves, ids: order.to_vec() }
+    }
+
+    /// The leaf of references `first .. first + count`.
+    #[inline(always)]
+    pub fn pack(&self, first: u32, count: usize) -> TrianglePack<'_> {
+        let first = first as usize;
+        TrianglePack { rows: &self.leaves[9 * first..9 * (first + count) + LEAF_PAD], ids: &self.ids[first..first + count], count }
     }
 
     /// True when `ray` hits a triangle in a leaf of the children `test` reports (a
@@ -124,7 +156,7 @@ impl WideBvh {
     /// particular order (which does not matter for a yes/no answer).
     #[inline(always)]
     pub fn any_hit(&self, ray: &SlabRay, test: impl Fn(&WideNode) -> u32) -> bool {
-        let hit = |pack: u32| self.packs[pack as usize].hit(ray);
+        let hit = |c: (u32, u8)| self.pack(c.0, c.1 as usize).hit(ray);
         if self.stack_need <= STACK {
             self.any_hit_in(&mut [0u32; STACK], test, hit)
         } else {
@@ -134,7 +166,7 @@ impl WideBvh {
 
     /// [`WideBvh::any_hit`] with a given stack of at least `stack_need` entries.
     #[inline(always)]
-    fn any_hit_in(&self, stack: &mut [u32], test: impl Fn(&WideNode) -> u32, hit: impl Fn(u32) -> bool) -> bool {
+    fn any_hit_in(&self, stack: &mut [u32], test: impl Fn(&WideNode) -> u32, hit: impl Fn((u32, u8)) -> bool) -> bool {
         let mut top = 0usize;
         let mut node = 0u32;
         loop {
@@ -144,17 +176,11 @@ impl WideBvh {
             while leaves != 0 {
                 let c = leaves.trailing_zeros() as usize;
                 leaves &= leaves - 1;
-                if hit(n.child[c]) {
+                if hit((n.child[c], n.count[c])) {
                     return true;
                 }
             }
-            let mut inner = hits & n.inner as u32;
-            while inner != 0 {
-                let c = inner.trailing_zeros() as usize;
-                inner &= inner - 1;
-                stack[top] = n.child[c];
-                top += 1;
-            }
+            push_each(stack, &mut top, hits & n.inner as u32, |c| n.child[c]);
             if top == 0 {
                 return false;
             }
@@ -163,54 +189,245 @@ impl WideBvh {
         }
     }
 
-    /// The nearest hit `(t, primitive)` along `ray` within `[0, ∞)`. Children are visited
-    /// nearest entry first, and every box and leaf is tested against the nearest hit so far.
-    pub fn closest_hit(&self, ray: &SlabRay) -> Option<(f32, usize)> {
+    /// Which of `rays` (at most 32) hit a triangle: bit `k` of the answer is
+    /// [`WideBvh::any_hit`] of `rays[k]` (`test` the same node test). The rays walk the tree
+    /// together, each node fetched once for all the rays that reach it: a node is tested
+    /// for every ray still live in the mask it was pushed with, and a child is pushed once
+    /// with the mask of the rays that meet its box. Each ray meets the same boxes and
+    /// triangles, with the same tests, as it would alone, so every bit is the single ray's
+    /// answer; rays found occluded drop out of every mask.
+    #[inline(always)]
+    pub fn any_hit_packet(&self, rays: &[SlabRay], test: impl Fn(&WideNode, &SlabRay) -> u32) -> u32 {
+        debug_assert!(rays.len() <= 32);
+        let live = if rays.len() == 32 { u32::MAX } else { (1u32 << rays.len()) - 1 };
+        if live == 0 {
+            return 0;
+        }
         if self.stack_need <= STACK {
-            self.closest_hit_in(&mut [0u32; STACK], ray)
+            self.any_hit_packet_in(&mut [(0u32, 0u32); STACK], rays, live, test)
         } else {
-            self.closest_hit_in(&mut vec![0u32; self.stack_need], ray)
+            self.any_hit_packet_in(&mut vec![(0u32, 0u32); self.stack_need], rays, live, test)
         }
     }
 
-    fn closest_hit_in(&self, stack: &mut [u32], ray: &SlabRay) -> Option<(f32, usize)> {
-        let (mut top, mut node) = (0usize, 0u32);
+    #[inline(always)]
+    fn any_hit_packet_in(&self, stack: &mut [(u32, u32)], rays: &[SlabRay], live: u32, test: impl Fn(&WideNode, &SlabRay) -> u32) -> u32 {
+        let (mut top, mut next, mut done) = (0usize, (0u32, live), 0u32);
+        loop {
+            let (node, mask) = (next.0, next.1 & !done);
+            if mask != 0 {
+                let n = &self.nodes[node as usize];
+                let (meets, any) = children_met(mask, |r| test(n, &rays[r]));
+                let mut leaves = any & !(n.inner as u32);
+                while leaves != 0 {
+                    let c = leaves.trailing_zeros() as usize;
+                    leaves &= leaves - 1;
+                    let pack = self.pack(n.child[c], n.count[c] as usize);
+                    let mut todo = meets[c] & !done;
+                    while todo != 0 {
+                        let r = todo.trailing_zeros();
+                        todo &= todo - 1;
+                        if pack.hit(&rays[r as usize]) {
+                            done |= 1 << r;
+                        }
+                    }
+                }
+                if done == live {
+                    return done;
+                }
+                push_each(stack, &mut top, any & n.inner as u32, |c| (n.child[c], meets[c]));
+            }
+            if top == 0 {
+                return done;
+            }
+            top -= 1;
+            next = stack[top];
+        }
+    }
+
+    /// The nearest hits of `rays` (at most 32) into `best`: `best[k]` becomes what
+    /// [`WideBvh::closest_hit`] gives for `rays[k]` (`test` the same node test, here given
+    /// each ray's nearest hit so far as `tmax`). The rays walk the tree together, a child
+    /// pushed once with the mask of the rays that meet its box, children nearest first by
+    /// the smallest entry of any of those rays. Each ray tests a box against its own
+    /// nearest hit so far, and its answer, the nearest hit with ties to the lowest index,
+    /// does not depend on the order it meets the triangles in, so every `best[k]` is the
+    /// single ray's.
+    #[inline(always)]
+    pub fn closest_hit_packet(
+        &self,
+        rays: &[SlabRay],
+        best: &mut [Option<(f32, usize)>],
+        test: impl Fn(&WideNode, &SlabRay, f32) -> (u32, [f32; 8]),
+    ) {
+        debug_assert!(rays.len() <= 32 && best.len() >= rays.len());
+        let live = if rays.len() == 32 { u32::MAX } else { (1u32 << rays.len()) - 1 };
+        best[..rays.len()].fill(None);
+        if live == 0 {
+            return;
+        }
+        if self.stack_need <= STACK {
+            self.closest_hit_packet_in(&mut [(0u32, 0u32); STACK], rays, best, live, test)
+        } else {
+            self.closest_hit_packet_in(&mut vec![(0u32, 0u32); self.stack_need], rays, best, live, test)
+        }
+    }
+
+    #[inline(always)]
+    fn closest_hit_packet_in(
+        &self,
+        stack: &mut [(u32, u32)],
+        rays: &[SlabRay],
+        best: &mut [Option<(f32, usize)>],
+        live: u32,
+        test: impl Fn(&WideNode, &SlabRay, f32) -> (u32, [f32; 8]),
+    ) {
+        let (mut top, mut next) = (0usize, (0u32, live));
+        loop {
+            let (node, mask) = next;
+            if node & LEAF != 0 {
+                let pack = self.pack(node & ((1 << FIRST_BITS) - 1), (node >> FIRST_BITS & 3) as usize);
+                let mut todo = mask;
+                while todo != 0 {
+                    let r = todo.trailing_zeros() as usize;
+                    todo &= todo - 1;
+                    best[r] = pack.nearest(&rays[r], best[r]);
+                }
+            } else {
+                let n = &self.nodes[node as usize];
+                // Each child's key: the smallest entry of the rays that meet it.
+                let mut key = [f32::INFINITY; 8];
+                let (meets, any) = children_met(mask, |r| {
+                    let (hits, entry) = test(n, &rays[r], best[r].map_or(f32::INFINITY, |b| b.0));
+                    for (c, k) in key.iter_mut().enumerate() {
+                        if hits >> c & 1 == 1 {
+                            *k = k.min(entry[c]);
+                        }
+                    }
+                    hits
+                });
+                push_nearest_last(stack, &mut top, any, &key, |c| (n.stack_entry(c), meets[c]));
+            }
+            if top == 0 {
+                return;
+            }
+            top -= 1;
+            next = stack[top];
+        }
+    }
+
+    /// The nearest hit `(t, primitive)` along `ray` within `[0, ∞)`; among hits at exactly
+    /// the same `t`, the lowest primitive index, so the answer does not depend on the order
+    /// the tree is walked in (a packet walks it in another order and gives the same hit).
+    /// Children, leaves and inner nodes alike, are visited nearest entry first; a child is
+    /// skipped when its entry lies beyond the nearest hit so far, both when its parent is
+    /// tested and again when it is popped. `test(node, tmax)` is
+    /// [`WideNode::hit_children_entry`] or its AVX twin.
+    #[inline(always)]
+    pub fn closest_hit(&self, ray: &SlabRay, test: impl Fn(&WideNode, f32) -> (u32, [f32; 8])) -> Option<(f32, usize)> {
+        if self.stack_need <= STACK {
+            self.closest_hit_in(&mut [(0u32, 0.0f32); STACK], ray, test)
+        } else {
+            self.closest_hit_in(&mut vec![(0u32, 0.0f32); self.stack_need], ray, test)
+        }
+    }
+
+    #[inline(always)]
+    fn closest_hit_in(
+        &self,
+        stack: &mut [(u32, f32)],
+        ray: &SlabRay,
+        test: impl Fn(&WideNode, f32) -> (u32, [f32; 8]),
+    ) -> Option<(f32, usize)> {
+        // A stack entry is (node or leaf, entry distance), see `WideNode::stack_entry`.
+        let mut top = 0usize;
+        let mut next = (0u32, 0.0f32);
         let mut best: Option<(f32, usize)> = None;
         loop {
-            let n = &self.nodes[node as usize];
-            let (hits, entry) = n.hit_children_entry(ray, best.map_or(f32::INFINITY, |b| b.0));
-            let mut leaves = hits & !(n.inner as u32);
-            while leaves != 0 {
-                let c = leaves.trailing_zeros() as usize;
-                leaves &= leaves - 1;
-                if let Some(h) = self.packs[n.child[c] as usize].nearest(ray, best.map_or(f32::INFINITY, |b| b.0)) {
-                    best = Some(h);
+            let tmax = best.map_or(f32::INFINITY, |b| b.0);
+            if next.1 <= tmax {
+                if next.0 & LEAF != 0 {
+                    best = self.pack(next.0 & ((1 << FIRST_BITS) - 1), (next.0 >> FIRST_BITS & 3) as usize).nearest(ray, best);
+                } else {
+                    let n = &self.nodes[next.0 as usize];
+                    let (hits, entry) = test(n, tmax);
+                    push_nearest_last(stack, &mut top, hits, &entry, |c| (n.stack_entry(c), entry[c]));
                 }
-            }
-            // Push the inner children farthest first, so the nearest is popped next.
-            let mut order = [(0.0f32, 0u32); 8];
-            let mut count = 0;
-            let mut inner = hits & n.inner as u32;
-            while inner != 0 {
-                let c = inner.trailing_zeros() as usize;
-                inner &= inner - 1;
-                let mut k = count;
-                while k > 0 && order[k - 1].0 < entry[c] {
-                    order[k] = order[k - 1];
-                    k -= 1;
-                }
-                order[k] = (entry[c], n.child[c]);
-                count += 1;
-            }
-            for &(_, child) in &order[..count] {
-                stack[top] = child;
-                top += 1;
             }
             if top == 0 {
                 return best;
             }
             top -= 1;
-            node = stack[top];
+            next = stack[top];
+        }
+    }
+}
+
+/// Push `entry(c)` for every set bit `c` of `bits`, farthest `key[c]` first (equal keys in
+/// bit order), so the nearest is popped next.
+#[inline(always)]
+fn push_nearest_last<T>(stack: &mut [T], top: &mut usize, mut bits: u32, key: &[f32; 8], entry: impl Fn(usize) -> T) {
+    let mut order = [(0.0f32, 0usize); 8];
+    let mut count = 0;
+    while bits != 0 {
+        let c = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        let mut k = count;
+        while k > 0 && order[k - 1].0 < key[c] {
+            order[k] = order[k - 1];
+            k -= 1;
+        }
+        order[k] = (key[c], c);
+        count += 1;
+    }
+    for &(_, c) in &order[..count] {
+        stack[*top] = entry(c);
+        *top += 1;
+    }
+}
+
+/// Push `entry(c)` for every set bit `c` of `bits`, lowest first.
+#[inline(always)]
+fn push_each<T>(stack: &mut [T], top: &mut usize, mut bits: u32, entry: impl Fn(usize) -> T) {
+    while bits != 0 {
+        let c = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        stack[*top] = entry(c);
+        *top += 1;
+    }
+}
+
+/// Per child of a node, the rays of `mask` whose node test (`test(ray)`, a child mask)
+/// reports it, and the union of the tests.
+#[inline(always)]
+fn children_met(mask: u32, mut test: impl FnMut(usize) -> u32) -> ([u32; 8], u32) {
+    let (mut meets, mut any) = ([0u32; 8], 0u32);
+    let mut todo = mask;
+    while todo != 0 {
+        let r = todo.trailing_zeros();
+        todo &= todo - 1;
+        let mut hits = test(r as usize);
+        any |= hits;
+        while hits != 0 {
+            let c = hits.trailing_zeros() as usize;
+            hits &= hits - 1;
+            meets[c] |= 1 << r;
+        }
+    }
+    (meets, any)
+}
+
+/// Marks a closest-hit stack entry as a leaf.
+const LEAF: u32 = 1 << 31;
+
+/// Write triangles (1 to 3) as a leaf's nine rows (see [`TrianglePack::rows`]).
+fn write_leaf<'a>(out: &mut [f32], tris: impl ExactSizeIterator<Item = &'a EdgeTriangle>) {
+    let count = tris.len();
+    for (k, t) in tris.enumerate() {
+        for (part, v) in [t.v0, t.e1, t.e2].into_iter().enumerate() {
+            for axis in 0..3 {
+                out[(3 * part + axis) * count + k] = v[axis];
+            }
         }
     }
 }
@@ -263,6 +480,17 @@ fn decode(n: &CwBvhNode) -> WideNode {
 }
 
 impl WideNode {
+    /// Child `c` as a closest-hit stack entry: an inner child's node index, or a leaf's
+    /// first reference with its count in bits 29–30 and [`LEAF`] set.
+    #[inline(always)]
+    fn stack_entry(&self, c: usize) -> u32 {
+        if self.inner >> c & 1 == 1 {
+            self.child[c]
+        } else {
+            LEAF | (self.count[c] as u32) << FIRST_BITS | self.child[c]
+        }
+    }
+
     /// Bit `c` set when `ray` meets child `c`'s box within `[0, tmax]`.
     #[inline(always)]
     pub fn hit_children(&self, ray: &SlabRay, tmax: f32) -> u32 {
@@ -271,7 +499,7 @@ impl WideNode {
 
     /// [`WideNode::hit_children`] and each child's entry distance.
     #[inline(always)]
-    fn hit_children_entry(&self, ray: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
+    pub fn hit_children_entry(&self, ray: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
         let (mut hits, mut entry) = (0u32, [0.0f32; 8]);
         for half in 0..2 {
             let mut t0 = Vec4::ZERO;
@@ -312,33 +540,46 @@ impl WideNode {
         }
         _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32
     }
+
+    /// [`WideNode::hit_children_entry`] in one 8-lane test: the same operations, operand
+    /// order and comparison, so the same mask and entry distances.
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[inline]
+    pub unsafe fn hit_children_entry_avx(&self, ray: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
+        use std::arch::x86_64::*;
+        let row = |k: usize| unsafe { _mm256_load_ps(self.planes[k].as_ptr() as *const f32) };
+        let mut t0 = _mm256_setzero_ps();
+        let mut t1 = _mm256_set1_ps(tmax);
+        for axis in 0..3 {
+            let o = _mm256_set1_ps(ray.origin[axis].x);
+            let inv = _mm256_set1_ps(ray.inv_dir[axis].x);
+            t0 = _mm256_max_ps(_mm256_mul_ps(_mm256_sub_ps(row(ray.near[axis]), o), inv), t0);
+            t1 = _mm256_min_ps(_mm256_mul_ps(_mm256_sub_ps(row(ray.near[axis] ^ 1), o), inv), t1);
+        }
+        let mut entry = [0.0f32; 8];
+        _mm256_storeu_ps(entry.as_mut_ptr(), t0);
+        (_mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32, entry)
+    }
 }
 
-impl TrianglePack {
-    /// Pack `tris` (1 to 4 triangles), the first of which is primitive `first`.
-    fn new(tris: &[EdgeTriangle], first: u32) -> TrianglePack {
-        let mut lanes = [[[0.0f32; 4]; 3]; 3];
-        for (k, t) in tris.iter().enumerate() {
-            for (part, v) in [t.v0, t.e1, t.e2].into_iter().enumerate() {
-                for axis in 0..3 {
-                    lanes[part][axis][k] = v[axis];
-                }
-            }
-        }
-        TrianglePack { lanes: lanes.map(|p| p.map(Vec4::from_array)), first, count: tris.len() as u32 }
-    }
-
+impl TrianglePack<'_> {
     /// Each lane's distance along `ray` and whether the ray meets that lane's triangle at
     /// all (any `t`): the test of [`super::intersect`] in four lanes, with every product,
     /// sum and comparison as it computes them (the same [`cross3`] and [`dot3`]), so a lane
     /// answers exactly as the scalar test does.
     #[inline(always)]
     fn lanes(&self, ray: &SlabRay) -> (glam::BVec4A, Vec4) {
-        let [v0, e1, e2] = self.lanes;
+        let row = |r: usize| Vec4::from_slice(&self.rows[r * self.count..r * self.count + 4]);
+        let (v0, e1, e2) = ([row(0), row(1), row(2)], [row(3), row(4), row(5)], [row(6), row(7), row(8)]);
         let d = ray.dir;
         let p = cross3(d, e2);
         let det = dot3(e1, p);
-        let valid = det.cmpne(Vec4::ZERO) & det.abs().cmplt(Vec4::INFINITY);
+        let lane = Vec4::new(0.0, 1.0, 2.0, 3.0).cmplt(Vec4::splat(self.count as f32));
+        let valid = lane & det.cmpne(Vec4::ZERO) & det.abs().cmplt(Vec4::INFINITY);
         let (sign, abs_det) = (det.signum(), det.abs());
         let slack = Vec4::splat(EDGE_EPSILON) * abs_det;
         let s = [ray.origin[0] - v0[0], ray.origin[1] - v0[1], ray.origin[2] - v0[2]];
@@ -358,21 +599,22 @@ impl TrianglePack {
         (meets & t.cmpge(Vec4::ZERO) & t.cmplt(Vec4::INFINITY)).any()
     }
 
-    /// The nearest hit `(t, primitive)` with `t ∈ [0, tmax)`: what testing the pack's
-    /// triangles in order with the scalar test and keeping strictly nearer hits gives
-    /// (on a tie, the first triangle).
+    /// `best` or a nearer hit among the pack's triangles: the nearest `(t, primitive)` with
+    /// `t ∈ [0, ∞)`, on a tie in `t` the lowest primitive index.
     #[inline(always)]
-    pub fn nearest(&self, ray: &SlabRay, tmax: f32) -> Option<(f32, usize)> {
+    pub fn nearest(&self, ray: &SlabRay, best: Option<(f32, usize)>) -> Option<(f32, usize)> {
+        let tmax = best.map_or(f32::INFINITY, |b| b.0);
         let (meets, t) = self.lanes(ray);
-        let ok = meets & t.cmpge(Vec4::ZERO) & t.cmplt(Vec4::splat(tmax));
+        let ok = meets & t.cmpge(Vec4::ZERO) & t.cmple(Vec4::splat(tmax)) & t.cmplt(Vec4::INFINITY);
         if !ok.any() {
-            return None;
+            return best;
         }
         let t = Vec4::select(ok, t, Vec4::INFINITY).to_array();
-        let mut best: Option<(f32, usize)> = None;
-        for (k, &tk) in t.iter().enumerate() {
-            if tk < best.map_or(tmax, |b| b.0) {
-                best = Some((tk, self.first as usize + k));
+        let mut best = best;
+        for (k, &tk) in t.iter().enumerate().take(self.count) {
+            let id = self.ids[k] as usize;
+            if best.is_none_or(|(bt, bid)| tk < bt || (tk == bt && id < bid)) && tk < f32::INFINITY {
+                best = Some((tk, id));
             }
         }
         best
@@ -411,19 +653,24 @@ mod tests {
             };
             let d = (aim - o).normalize_or(Vec3A::X);
             let want = tris.iter().any(|t| super::super::intersect(t, o, d, f32::INFINITY) < f32::INFINITY);
-            let pack = TrianglePack::new(&tris, 0);
+            let ids: Vec<u32> = (0..count as u32).collect();
+            let mut rows = vec![0.0; 9 * count + LEAF_PAD];
+            write_leaf(&mut rows, tris.iter());
+            let pack = TrianglePack { rows: &rows, ids: &ids, count };
             let got = pack.hit(&SlabRay::new(o, d));
             assert_eq!(got, want, "case {k}");
-            // The nearest hit, as a scalar loop keeping strictly nearer hits finds it.
-            let tmax = if k % 5 == 0 { 1.5 } else { f32::INFINITY };
-            let mut scalar: Option<(f32, usize)> = None;
+            // The nearest hit, as a scalar loop keeping nearer hits (on a tie, the lower
+            // index) finds it, starting from no hit or from one at t = 1.5 with an index
+            // above every lane's (so a lane at exactly 1.5 replaces it).
+            let start = if k % 5 == 0 { Some((1.5, usize::MAX)) } else { None };
+            let mut scalar: Option<(f32, usize)> = start;
             for (i, t) in tris.iter().enumerate() {
-                let ti = super::super::intersect(t, o, d, scalar.map_or(tmax, |b| b.0));
-                if ti < scalar.map_or(tmax, |b| b.0) {
+                let ti = super::super::intersect(t, o, d, f32::INFINITY);
+                if ti < f32::INFINITY && scalar.is_none_or(|(bt, bi)| ti < bt || (ti == bt && i < bi)) {
                     scalar = Some((ti, i));
                 }
             }
-            assert_eq!(pack.nearest(&SlabRay::new(o, d), tmax), scalar, "nearest, case {k}");
+            assert_eq!(pack.nearest(&SlabRay::new(o, d), start), scalar, "nearest, case {k}");
             if want {
                 hits += 1;
             } else {
