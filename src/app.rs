@@ -270,6 +270,19 @@ pub fn summary(p: &Played) -> String {
             count(rays as f64 / shade)
         ));
     }
+    if let Some(b) = r.stats.reuse_bound() {
+        s.push_str(&format!("reuse bound B = {b:.2} (lights alive per frame ÷ lights traced on birth or move: the most reusing shadow tests can save)\n"));
+    }
+    if let Some(fps) = r.timings.playback_frames_per_second() {
+        let out: f64 = r.timings.frame_seconds(|role| role == Role::Output).iter().sum::<f64>()
+            + r.timings.finish.iter().filter(|(n, _)| r.timings.roles.get(n) == Some(&Role::Output)).map(|(_, s)| s).sum::<f64>();
+        s.push_str(&format!(
+            "playback: {fps:.1} frames/s ({:.1} ms/frame: activation, shadow tests, shading; no file writing); writing files {:.3} s ({:.0}% of rendering)\n",
+            1e3 / fps,
+            out,
+            100.0 * out * fps / frames.max(1) as f64
+        ));
+    }
     s.push_str(&format!("wall time: {}\n", crate::progress::human(p.wall_seconds)));
     s.push_str(&format!("output: {}\n", p.out_dir.display()));
     s

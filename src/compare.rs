@@ -304,10 +304,55 @@ pub struct VariantSummary {
     pub e_disp_ratio: Interval,
     /// Brightness ratio: mean, min, max over frames.
     pub brightness: [Interval; 3],
+    /// The most reusing shadow tests can speed it up over tracing every light every frame:
+    /// `B = Σ_t lights alive ÷ lights traced (born or moved)` (mean over runs; `None`
+    /// without lights; 1 when every light is new every frame).
+    pub reuse_bound: Option<f64>,
+    /// Its per-frame speed-up over the per-frame baseline with about as many lights per
+    /// frame ([`ReuseSpeedup`]), for variants whose lights persist (`reuse_bound > 1`).
+    pub reuse_speedup: Option<ReuseSpeedup>,
     /// Per frame, over the runs.
     pub per_frame: Vec<FrameSummary>,
     /// Every run, in seed order.
     pub runs: Vec<VariantRun>,
+}
+
+/// A variant's per-frame time against the per-frame baseline (lights that each live one
+/// frame, `reuse_bound` 1) whose lights alive per frame are closest to its own (within
+/// ±25%): what reusing shadow tests bought, to be read against `reuse_bound`.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReuseSpeedup {
+    /// The baseline variant.
+    pub baseline: String,
+    /// Its mean lights alive per frame.
+    pub baseline_lights: f64,
+    /// Baseline ms/frame ÷ this variant's ms/frame (activation, visibility and shading).
+    pub speedup: f64,
+    /// `speedup ÷ reuse_bound`: the share of the bound reached.
+    pub of_bound: f64,
+}
+
+/// Each variant with persistent lights against its per-frame baseline (see [`ReuseSpeedup`]).
+fn reuse_speedups(variants: &mut [VariantSummary]) {
+    let per_frame: Vec<(String, f64, f64)> = variants
+        .iter()
+        .filter(|v| v.reuse_bound.is_some_and(|b| b <= 1.0 + 1e-9))
+        .filter_map(|v| Some((v.name.clone(), v.lights_alive.as_ref()?.mean, v.per_frame_seconds.mean)))
+        .collect();
+    for v in variants.iter_mut() {
+        let (Some(bound), Some(lights)) = (v.reuse_bound, v.lights_alive.as_ref().map(|l| l.mean)) else { continue };
+        if bound <= 1.0 + 1e-9 || !(v.per_frame_seconds.mean > 0.0) {
+            continue;
+        }
+        let near = per_frame
+            .iter()
+            .filter(|b| (b.1 - lights).abs() <= 0.25 * lights)
+            .min_by(|a, b| (a.1 - lights).abs().total_cmp(&(b.1 - lights).abs()));
+        v.reuse_speedup = near.map(|(name, l, secs)| {
+            let speedup = secs / v.per_frame_seconds.mean;
+            ReuseSpeedup { baseline: name.clone(), baseline_lights: *l, speedup, of_bound: speedup / bound }
+        });
+    }
 }
 
 /// One frame of one method, over its runs.
@@ -360,6 +405,8 @@ pub struct VariantRun {
     pub e: [f64; 2],
     /// Brightness ratio: mean, min, max over frames.
     pub brightness: [f64; 3],
+    /// The reuse bound of this run ([`Stats::reuse_bound`](crate::resources::Stats::reuse_bound)).
+    pub reuse_bound: Option<f64>,
     /// The systems' own reports (e.g. clustering iterations), from `run.json`.
     pub reports: serde_json::Value,
     /// Per frame.
@@ -507,6 +554,7 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
         let e: Vec<f64> = v.runs.iter().map(|r| r.e[1]).collect();
         v.e_disp_ratio = base_e.as_ref().map_or(Interval::of(&[]), |b| Interval::ratio(&e, b));
     }
+    reuse_speedups(&mut variants);
     let noise_to_best = [0, 1].map(|k| {
         let noise = reference.noise_rmse[k];
         let best = variants.iter().filter(|v| v.rmse[k].mean.is_finite()).min_by(|a, b| a.rmse[k].mean.total_cmp(&b.rmse[k].mean))?;
@@ -658,6 +706,11 @@ fn summarize(
         e: [0, 1].map(|k| over(&|r| r.e[k])),
         e_disp_ratio: Interval::of(&[]),
         brightness: [0, 1, 2].map(|k| over(&|r| r.brightness[k])),
+        reuse_bound: {
+            let b: Option<Vec<f64>> = runs.iter().map(|r| r.reuse_bound).collect();
+            b.filter(|b| !b.is_empty()).map(|b| b.iter().sum::<f64>() / b.len() as f64)
+        },
+        reuse_speedup: None,
         per_frame,
         runs,
     }
@@ -748,6 +801,7 @@ fn run_method(
         rel_mse: [0, 1].map(|k| mean(&|r| r.rel_mse[k])),
         e: mean_pairs(&pairs),
         brightness: brightness_summary(&bright),
+        reuse_bound: if schedule.shading.uses_lights() { r.stats.reuse_bound() } else { None },
         reports,
         per_frame,
     };

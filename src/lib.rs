@@ -22,7 +22,8 @@
 //!
 //! Conventions (lat-long mapping, pdfs, camera) are set out in `docs/design.md`.
 #![warn(missing_docs)]
-// The one module with `unsafe` is the ray kernel (AVX intrinsics behind runtime checks).
+// `unsafe` appears only where code compiled for AVX2 is called behind a run-time check:
+// the ray kernel (AVX intrinsics) and the sum over lights (`systems/shading/accumulate.rs`).
 #![deny(unsafe_code)]
 
 #[allow(unsafe_code)]

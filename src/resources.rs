@@ -126,6 +126,14 @@ pub struct ActiveLights {
     pub dirs: Vec<Vec3A>,
     /// Radiance weights this frame (see [`crate::components::Sample::weight`]).
     pub radiance: Vec<Vec3>,
+    /// Per light, true when its radiance comes from a track (changes from frame to frame):
+    /// the shader then sums it from zero every frame; lights of constant radiance are kept
+    /// in an exact incremental sum.
+    pub tracked: Vec<bool>,
+    /// The quantum of the shader's exact sum of constant-radiance lights (a power of two,
+    /// from all the run's lights: the same in every frame and every shard; see
+    /// `systems/shading/accumulate.rs`).
+    pub quantum: f64,
 }
 
 impl ActiveLights {
@@ -139,11 +147,23 @@ impl ActiveLights {
         self.ids.is_empty()
     }
 
+    /// The quantum of the exact sum for constant-radiance lights whose largest channel
+    /// values add up to `bound`: the power of two `q` with `bound / q ≤ 2^50`, so every
+    /// partial sum of their terms (each at most its light's radiance, `cos ≤ 1`) is an
+    /// integer multiple of `q` below `2^51 · q` and exact in `f64`. 1 without such lights.
+    pub fn quantum_for(bound: f64) -> f64 {
+        if !(bound.is_finite() && bound > 0.0) {
+            return 1.0;
+        }
+        2f64.powi(bound.log2().ceil() as i32 - 50)
+    }
+
     /// Remove every light.
     pub fn clear(&mut self) {
         self.ids.clear();
         self.dirs.clear();
         self.radiance.clear();
+        self.tracked.clear();
     }
 }
 
@@ -243,8 +263,13 @@ pub enum PrimaryHit {
 /// BVH, and the bundle cull of `cache_visibility` sees a compact footprint.
 #[derive(Clone, Debug, Default)]
 pub struct VisibilityCache {
-    /// Per light id, `⌈W/8⌉·⌈H/8⌉` words.
-    pub masks: std::collections::HashMap<u32, Vec<u64>>,
+    /// Per light id, `⌈W/8⌉·⌈H/8⌉` words (shared: the shader keeps the masks of the lights
+    /// its incremental image holds until it has subtracted them).
+    pub masks: std::collections::HashMap<u32, Arc<Vec<u64>>>,
+    /// Masks traced ahead of the frames (`trace_masks`), per light id with the direction
+    /// each was traced towards and its shadow rays: taken by `cache_visibility` in the
+    /// frame the light is born (or reaches that direction) instead of tracing.
+    pub prepared: std::collections::HashMap<u32, (Vec3A, Arc<Vec<u64>>, u64)>,
     /// Shadow rays traced for the current frame's new lights.
     pub rays_this_frame: u64,
     /// Per light id, the direction its mask was traced towards: a light whose direction
@@ -255,6 +280,18 @@ pub struct VisibilityCache {
     pub mask_rays: std::collections::HashMap<u32, u64>,
     /// Most masks alive at once over the run.
     pub peak_masks: usize,
+}
+
+impl Stats {
+    /// The most that reusing a light's shadow tests over its life can speed up rendering
+    /// against tracing every live light in every frame: `B = Σ_t lights alive at t ÷ lights
+    /// traced` (born or moved) over the rendered frames, the mean life in frames of a light
+    /// direction. `None` without lights.
+    pub fn reuse_bound(&self) -> Option<f64> {
+        let alive: u64 = self.lights_active.iter().map(|&x| x as u64).sum();
+        let new: u64 = self.lights_new.iter().map(|&x| x as u64).sum();
+        (new > 0).then(|| alive as f64 / new as f64)
+    }
 }
 
 impl VisibilityCache {
@@ -286,6 +323,11 @@ pub struct Stats {
     pub lights: u64,
     /// Lights alive in each rendered frame.
     pub lights_active: Vec<u32>,
+    /// Lights in each rendered frame whose shadows a frame-to-frame reuse must trace: born
+    /// in that frame, changed direction since the frame before, or (in a run's first frame)
+    /// alive. `Σ lights_active / Σ lights_new` bounds what reusing shadow tests can save
+    /// over tracing every light every frame ([`Stats::reuse_bound`]).
+    pub lights_new: Vec<u32>,
     /// Shadow rays traced in each rendered frame.
     pub shadow_rays: Vec<u64>,
     /// Shadow rays not traced in each rendered frame because a persistent light's mask from
@@ -318,6 +360,15 @@ impl Timings {
     /// Seconds of the preprocess systems whose role passes `keep`.
     pub fn preprocess_seconds(&self, keep: impl Fn(Role) -> bool) -> f64 {
         self.preprocess.iter().filter(|(n, _)| self.role_of(n).is_some_and(&keep)).map(|(_, s)| s).sum()
+    }
+
+    /// Frames per second of the per-frame systems that make a frame (a method's cost:
+    /// activation, visibility, shading), without file writing or scoring: the rate the
+    /// frames play at once preprocessed. `None` before a frame.
+    pub fn playback_frames_per_second(&self) -> Option<f64> {
+        let secs = self.frame_seconds(Role::is_method_cost);
+        let total: f64 = secs.iter().sum();
+        (!secs.is_empty() && total > 0.0).then(|| secs.len() as f64 / total)
     }
 
     /// Seconds of each rendered frame (in run order) summed over the per-frame systems

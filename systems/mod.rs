@@ -64,7 +64,7 @@ pub fn uses_seed(scene: &Scene) -> bool {
 /// - a shader that does not use lights (`Reference`) → no lights either;
 /// - lights from a file → no sampling or clustering, and only the rendered VEM frames load;
 /// - shadow masks are kept across frames only where lights outlive a frame without moving
-///   and the shader reads them;
+///   and the shader reads them, or where the shader asks for them up front (`trace_masks`);
 /// - formats decide the writers (no `Gif` → no `write_gif`);
 /// - scoring (`compare`) adds the metrics family's per-frame system.
 pub fn build_schedule(scene: &Scene) -> Schedule {
@@ -104,13 +104,20 @@ pub fn build_schedule(scene: &Scene) -> Schedule {
         s.add(Stage::Preprocess, shading::BuildBvh);
     }
     s.add(Stage::Preprocess, shading::TracePrimary);
+    // Masks up front: every light's, before the first frame (then taken on birth).
+    let up_front = lights && sched.shading.masks_up_front() && scene.run.reuse_visibility;
+    if up_front {
+        s.add(Stage::Preprocess, shading::TraceMasks);
+    }
     if lights {
-        s.add(Stage::PerFrame, activation::ActivateLights);
+        s.add(Stage::PerFrame, activation::ActivateLights::default());
         // Lights that outlive a frame without moving keep their shadow tests (static camera
         // and geometry). Lights from a file persist unless each lives one frame; reusing
         // their masks is exact either way.
         let persistent = from_file || (sched.clusterer().lights_persist() && !sched.clusterer().lights_move());
-        if !persistent {
+        if up_front {
+            s.add(Stage::PerFrame, shading::CacheVisibility);
+        } else if !persistent {
             let why = if sched.clusterer().lights_move() {
                 "the clusterer's lights change direction every frame: a mask would be used once"
             } else {

@@ -20,7 +20,7 @@ fn lifetimes_are_inclusive_and_lights_come_in_id_order() {
     let expect: [&[u32]; 10] = [&[3], &[], &[7], &[1, 7], &[1, 5, 7], &[1, 5], &[5], &[5], &[5], &[5]];
     for (t, ids) in expect.iter().enumerate() {
         res.frame = t as u32;
-        ActivateLights.run(&mut world, &mut res).unwrap();
+        ActivateLights::default().run(&mut world, &mut res).unwrap();
         assert_eq!(res.active.ids, *ids, "frame {t}");
         assert_eq!(res.active.len(), ids.len(), "active lights at frame {t}");
         assert_eq!((res.active.dirs.len(), res.active.radiance.len()), (ids.len(), ids.len()), "active columns at frame {t}");

@@ -705,7 +705,7 @@ fn sun_sky_per_frame_mode_is_unbiased_in_every_frame() {
     // Through activation: every frame's active radiance sums to that frame's Σ c.
     for t in 0..frames {
         res.frame = t;
-        ActivateLights.run(&mut world, &mut res).expect("activate");
+        ActivateLights::default().run(&mut world, &mut res).expect("activate");
         let active: DVec3 = res.active.radiance.iter().map(|r| r.as_dvec3()).sum();
         let want: DVec3 = samples.iter().filter(|s| s.frame == t).map(|s| s.weight.as_dvec3()).sum();
         for ch in 0..3 {

@@ -224,6 +224,7 @@ fn per_frame_importance_sampling_is_unbiased() {
             ids: samples.iter().map(|s| s.id).collect(),
             dirs: samples.iter().map(|s| s.dir.into()).collect(),
             radiance: samples.iter().map(|s| s.weight).collect(),
+            ..Default::default()
         };
         shading::shade_frame(&gb, &env, &lights, res.accel.as_ref(), 8, 8, 4, &mut out);
         let l = lum(&out);

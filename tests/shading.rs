@@ -22,7 +22,7 @@ fn prepare(text: &str, name: &str) -> (World, Resources) {
 }
 
 fn shade(world: &mut World, res: &mut Resources, shadows: bool) {
-    let mut s = shading::ShadingConfig::Tiles(shading::Tiles { tile_size: 8, shadows }).build(0);
+    let mut s = shading::ShadingConfig::Tiles(shading::Tiles { tile_size: 8, shadows, masks: shading::Masks::OnBirth }).build(0);
     s.run(world, res).unwrap();
 }
 
@@ -38,7 +38,7 @@ fn white_furnace_sphere_reflects_its_albedo() {
     let sched = res.scene.schedule.clone();
     let mut sampler = sched.sampler().build(sched.seed);
     let mut clusterer = sched.clusterer().build(sched.seed);
-    run(&mut world, &mut res, &mut [sampler.as_mut(), clusterer.as_mut(), &mut ActivateLights]);
+    run(&mut world, &mut res, &mut [sampler.as_mut(), clusterer.as_mut(), &mut ActivateLights::default()]);
     shade(&mut world, &mut res, true);
     let gb = res.gbuffer.as_ref().unwrap();
     let lit: Vec<f64> =
@@ -207,7 +207,7 @@ fn beam_culling_of_shadow_bundles_changes_no_pixel() {
             clusterer.as_mut(),
             &mut shading::BuildBvh,
             &mut shading::TracePrimary,
-            &mut ActivateLights,
+            &mut ActivateLights::default(),
         ],
     );
     shade(&mut world, &mut res, true);
@@ -239,7 +239,7 @@ fn pixel_samples_box_filter_a_pixel_to_its_coverage() {
         let sched = res.scene.schedule.clone();
         let mut sampler = sched.sampler().build(sched.seed);
         let mut clusterer = sched.clusterer().build(sched.seed);
-        run(&mut world, &mut res, &mut [sampler.as_mut(), clusterer.as_mut(), &mut ActivateLights]);
+        run(&mut world, &mut res, &mut [sampler.as_mut(), clusterer.as_mut(), &mut ActivateLights::default()]);
         shade(&mut world, &mut res, false);
         let gb = res.gbuffer.as_ref().unwrap();
         let v = gb.pixels.iter().zip(&res.framebuffer).find(|(p, _)| matches!(p, PrimaryHit::Hit { .. })).map(|(_, c)| c.y);

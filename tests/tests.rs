@@ -17,6 +17,7 @@ mod metrics;
 mod mitsuba;
 mod outputs;
 mod play;
+mod playback;
 mod regions;
 mod sampling;
 mod scene;

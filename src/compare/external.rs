@@ -111,6 +111,7 @@ pub(super) fn score(
         rel_mse: [0, 1].map(|k| mean(&|r| r.rel_mse[k])),
         e: mean_pairs(&pairs),
         brightness: brightness_summary(&bright),
+        reuse_bound: None,
         reports: serde_json::json!({ "external": { "pattern": x.pattern, "seconds": x.seconds } }),
         per_frame,
     };

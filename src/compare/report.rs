@@ -198,6 +198,29 @@ pub fn summary(r: &CompareReport) -> String {
     } else {
         let _ = writeln!(s, "\nThe external reference's own noise is unknown: how much of a method's RMSE or E is the reference's cannot be told from these frames.\n");
     }
+    let reuse: Vec<String> = r
+        .variants
+        .iter()
+        .filter_map(|v| {
+            let (sp, b) = (v.reuse_speedup.as_ref()?, v.reuse_bound?);
+            Some(format!(
+                "- `{}`: {}× faster per frame than `{}` ({:.1} lights/frame); reuse bound B = {}× ({:.0}% of it)",
+                v.name,
+                f(sp.speedup),
+                sp.baseline,
+                sp.baseline_lights,
+                f(b),
+                100.0 * sp.of_bound
+            ))
+        })
+        .collect();
+    if !reuse.is_empty() {
+        let _ = writeln!(
+            s,
+            "Reuse of shadow tests (ms/frame of the per-frame baseline with about as many lights ÷ the variant's, both from this run), beside its bound B = Σ_t lights alive ÷ lights traced (born or moved), the mean life of a light in frames:\n\n{}\n",
+            reuse.join("\n")
+        );
+    }
     let external: Vec<&str> = r.variants.iter().filter(|v| v.external).map(|v| v.name.as_str()).collect();
     if !external.is_empty() {
         let _ = writeln!(

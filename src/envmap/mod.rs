@@ -104,6 +104,17 @@ impl EnvMap {
         }
     }
 
+    /// [`EnvMap::lookup`] of `d` with `uv = dir_to_uv_f64(d)` computed once by the caller
+    /// (a static camera's miss pixels look up the same directions in every frame): the
+    /// same value, without the trigonometry.
+    #[inline]
+    pub fn lookup_with_uv(&self, d: Vec3, uv: (f64, f64)) -> Vec3 {
+        match self.interpolation {
+            Interpolation::Nearest => self.lookup(d),
+            Interpolation::Bilinear => bilinear::eval(self, uv),
+        }
+    }
+
     /// Radiance at `(u, v)` ∈ [0, 1]², under the map's interpolation.
     #[inline]
     pub fn eval_uv(&self, uv: (f64, f64)) -> Vec3 {

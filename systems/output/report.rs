@@ -37,6 +37,13 @@ pub struct RunReport {
     pub stats: Stats,
     /// Total shadow rays.
     pub shadow_rays_total: u64,
+    /// The most reusing shadow tests can speed up rendering over tracing every live light
+    /// every frame: Σ_t lights alive ÷ lights traced (born or changed direction) in the
+    /// rendered frames (`null` without lights).
+    pub reuse_bound: Option<f64>,
+    /// Frames per second of the rendered frames without file writing or scoring
+    /// (activation, visibility and shading systems only).
+    pub playback_frames_per_second: Option<f64>,
     /// Wall times.
     pub timings: Timings,
     /// Per-system reports.
@@ -89,6 +96,8 @@ impl System for WriteRunReport {
             threads: rayon::current_num_threads(),
             stats: res.stats.clone(),
             shadow_rays_total: res.stats.shadow_rays.iter().sum(),
+            reuse_bound: res.stats.reuse_bound(),
+            playback_frames_per_second: res.timings.playback_frames_per_second(),
             timings: res.timings.clone(),
             reports,
             peak_memory_bytes: peak_memory_bytes(),

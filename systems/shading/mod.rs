@@ -4,7 +4,7 @@
 //! |---|---|---|
 //! | (always, with geometry) | `build_bvh` | `bvh.rs` |
 //! | (always) | `trace_primary` | `primary.rs` |
-//! | `Tiles(tile_size: 16, shadows: true)` | `shade_tiles` | `tiles.rs` |
+//! | `Tiles(tile_size: 16, shadows: true, masks: OnBirth)` | `shade_tiles` (+ `trace_masks` with `masks: UpFront`) | `tiles.rs`, `accumulate.rs`, `prepare.rs` |
 //! | `Reference(spp: 1024, mis: true, points: Sobol, same_every_frame: true, shadows: true)` | `shade_reference` | `reference.rs` |
 //!
 //! `Reference` is ground truth (per-pixel sampling of the frame's environment and the
@@ -12,7 +12,9 @@
 //! random numbers, the per-pixel Monte Carlo method. It needs no lights: a schedule with it skips sampling, clustering and
 //! activation ([`ShadingConfig::uses_lights`]).
 
+pub mod accumulate;
 mod bvh;
+mod prepare;
 mod primary;
 mod reference;
 mod tiles;
@@ -21,8 +23,9 @@ mod visibility;
 pub use bvh::BuildBvh;
 pub use primary::TracePrimary;
 pub use reference::{render_reference, PixelPoints, Reference, ReferenceImage, ReferenceParams, ShadeReference};
-pub use tiles::{shade_frame, shade_frame_with, ShadeTiles, Tiles};
-pub use visibility::CacheVisibility;
+pub use prepare::TraceMasks;
+pub use tiles::{shade_frame, shade_frame_with, LightSum, Masks, ShadeTiles, Tiles};
+pub use visibility::{trace_masks, CacheVisibility};
 
 use crate::components::EnvFrame;
 use crate::envmap::EnvMap;
@@ -113,6 +116,15 @@ impl ShadingConfig {
         }
     }
 
+    /// True when every light's shadow mask is to be traced before the first frame
+    /// (`trace_masks`), so that frames are only the sum over the lights.
+    pub fn masks_up_front(&self) -> bool {
+        match self {
+            ShadingConfig::Tiles(p) => p.shadows && p.masks == Masks::UpFront,
+            ShadingConfig::Reference(_) => false,
+        }
+    }
+
     /// True when the shader reads the visibility masks of `cache_visibility` for lights
     /// that have one.
     pub fn reads_visibility_masks(&self) -> bool {
@@ -175,7 +187,8 @@ impl ShadingConfig {
     pub fn presets() -> Vec<(&'static str, ShadingConfig)> {
         vec![
             ("tiles", ShadingConfig::Tiles(Tiles::default())),
-            ("tiles-small-no-shadows", ShadingConfig::Tiles(Tiles { tile_size: 5, shadows: false })),
+            ("tiles-small-no-shadows", ShadingConfig::Tiles(Tiles { tile_size: 5, shadows: false, masks: Masks::OnBirth })),
+            ("tiles-up-front", ShadingConfig::Tiles(Tiles { masks: Masks::UpFront, ..Tiles::default() })),
             ("reference", ShadingConfig::Reference(Reference { spp: 64, ..Reference::default() })),
             (
                 "reference-independent-fresh",

@@ -2,19 +2,29 @@
 //!
 //! | parameter | type | default | effect |
 //! |---|---|---|---|
-//! | `tile_size` | u32 | 16 | tile side in primary samples (pixels with one sample per pixel; the unit of parallel work) |
+//! | `tile_size` | u32 | 16 | side of a unit of parallel work in primary samples, rounded up to whole 8×8 blocks (pixels with one sample per pixel) |
 //! | `shadows` | bool | `true` | trace an any-hit shadow ray per (pixel, light) with `n·ω > 0` |
+//! | `masks` | `OnBirth` \| `UpFront` | `OnBirth` | when shadow masks are traced: in the frame a light is born (`cache_visibility`, persistent lights), or every light's before the first frame (`trace_masks`, then frames are only the sum over lights; 1 bit per sample per light) |
 //!
 //! ```ron
 //! shading: Tiles(tile_size: 16, shadows: true),
+//! shading: Tiles(masks: UpFront),
 //! ```
 //!
 //! A surface pixel gets `Lo = (albedo/π) · Σ_j c_j · max(0, n·ω_j) · V(x, ω_j)` (paper Eq. 2
 //! with the lights' weights); a miss shows the current frame's environment `L(d, t)`.
-//! Within a tile the loop runs light by light over the tile's pixels, so consecutive
-//! shadow rays share a direction and walk the same BVH nodes; each pixel still sums its
-//! lights in id order, so the image does not depend on the thread count.
+//!
+//! A frame is shaded in two steps. First every light gets its shadow tests as a mask of one
+//! bit per sample: the one `cache_visibility` kept or took from `trace_masks`, else traced
+//! now (8×8-pixel blocks of parallel rays towards one light, each block culled as a bundle
+//! first). Then the sum over the lights runs on the masks ([`accumulate`](super::accumulate)):
+//! lights of constant radiance in an exact sum that, when masks are kept across frames, is
+//! kept from frame to frame too — the lights born added, the lights that died subtracted,
+//! the bits those of a sum from zero — and lights with per-frame radiance summed from zero
+//! in light-id order. Neither depends on the thread count or on the frame a run starts at.
 
+use super::accumulate::{add_fixed, add_float, irradiance, BlockGeometry, Term, LANES};
+use super::visibility::{same_dir, trace_masks};
 use crate::accel::Accel;
 use crate::envmap::EnvMap;
 use crate::resources::{ActiveLights, GBuffer, PrimaryHit, Resources, VisibilityCache};
@@ -24,6 +34,8 @@ use glam::{Vec3, Vec3A};
 use hecs::World;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// The parameters of `shade_tiles`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -35,6 +47,23 @@ pub struct Tiles {
     /// Trace shadow rays (off: every light is visible from every point).
     #[serde(default = "super::yes")]
     pub shadows: bool,
+    /// When the shadow masks of lights are traced: in the frame each light is born
+    /// (`OnBirth`), or all before the first frame (`UpFront`, `trace_masks`).
+    #[serde(default)]
+    pub masks: Masks,
+}
+
+/// When lights' shadow masks are traced (the frames' bits are the same either way).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Masks {
+    /// In the frame a light is born (or changes direction), by `cache_visibility`, for
+    /// lights that persist.
+    #[default]
+    OnBirth,
+    /// Every light's mask before the first frame (`trace_masks`, all lights in parallel);
+    /// the frames are then only the sum over the lights. Memory: 1 bit per sample per light
+    /// of the rendered frames.
+    UpFront,
 }
 
 fn tile_size() -> u32 {
@@ -43,7 +72,7 @@ fn tile_size() -> u32 {
 
 impl Default for Tiles {
     fn default() -> Self {
-        Tiles { tile_size: tile_size(), shadows: true }
+        Tiles { tile_size: tile_size(), shadows: true, masks: Masks::OnBirth }
     }
 }
 
@@ -53,12 +82,14 @@ pub struct ShadeTiles {
     pub params: Tiles,
     /// The sample-grid buffer, kept between frames (used with sub-pixel samples only).
     grid: Vec<Vec3>,
+    /// The sum over the lights, kept between frames.
+    sum: LightSum,
 }
 
 impl ShadeTiles {
     /// The system with these parameters.
     pub fn new(params: Tiles) -> Self {
-        ShadeTiles { params, grid: Vec::new() }
+        ShadeTiles { params, grid: Vec::new(), sum: LightSum::default() }
     }
 }
 
@@ -80,16 +111,15 @@ impl System for ShadeTiles {
         let env = super::frame_env(world, t, "shade_tiles")?;
         let gbuffer =
             res.gbuffer.as_ref().ok_or_else(|| Error::System { system: "shade_tiles", message: "trace_primary did not run".into() })?;
-        let Tiles { tile_size, shadows } = self.params;
+        let Tiles { tile_size, shadows, .. } = self.params;
         // With sub-pixel samples, the frame is shaded on the sample grid and box-filtered.
         let mut grid = if gbuffer.sub > 1 { std::mem::take(&mut self.grid) } else { std::mem::take(&mut res.framebuffer) };
         if grid.len() != gbuffer.pixels.len() {
             grid = crate::budget::try_vec(gbuffer.pixels.len(), Vec3::ZERO, "the framebuffer")?;
         }
         let accel = if shadows { res.accel.as_ref() } else { None };
-        let (w, h) = (gbuffer.width, gbuffer.height);
         let vis = if shadows { res.visibility.as_ref() } else { None };
-        let rays = shade_frame_with(gbuffer, &env, &res.active, accel, vis, w, h, tile_size as usize, &mut grid);
+        let rays = self.sum.shade(gbuffer, &env, &res.active, accel, vis, tile_size as usize, &mut grid)?;
         if gbuffer.sub > 1 {
             gbuffer.resolve_into(&grid, &mut res.framebuffer)?;
             self.grid = grid;
@@ -97,6 +127,7 @@ impl System for ShadeTiles {
             res.framebuffer = grid;
         }
         res.stats.shadow_rays.push(rays + vis.map_or(0, |v| v.rays_this_frame));
+        res.reports.insert(self.name().into(), self.sum.report());
         Ok(())
     }
 }
@@ -119,7 +150,7 @@ pub fn shade_frame(
 }
 
 /// [`shade_frame`] that takes a light's shadow tests from its mask in `vis` when it has one
-/// (see `cache_visibility`), and traces the others.
+/// (see `cache_visibility`), and traces the others. The sum starts from zero.
 #[allow(clippy::too_many_arguments)]
 pub fn shade_frame_with(
     gbuffer: &GBuffer,
@@ -132,116 +163,205 @@ pub fn shade_frame_with(
     tile: usize,
     out: &mut [Vec3],
 ) -> u64 {
-    let masks: Vec<Option<&[u64]>> = lights.ids.iter().map(|id| vis.and_then(|v| v.masks.get(id)).map(Vec::as_slice)).collect();
-    let tile = tile.max(1);
-    let (tx, ty) = (w.div_ceil(tile), h.div_ceil(tile));
-    let tiles: Vec<(Vec<Vec3>, u64)> = (0..tx * ty)
-        .into_par_iter()
-        .map(|k| {
-            let (x0, y0) = ((k % tx) * tile, (k / tx) * tile);
-            let (x1, y1) = ((x0 + tile).min(w), (y0 + tile).min(h));
-            shade_tile(gbuffer, env, lights, &masks, accel, w, (x0, y0, x1, y1))
-        })
-        .collect();
-    let mut rays = 0;
-    for (k, (pixels, r)) in tiles.into_iter().enumerate() {
-        rays += r;
-        let (x0, y0) = ((k % tx) * tile, (k / tx) * tile);
-        let x1 = (x0 + tile).min(w);
-        for (row, chunk) in pixels.chunks(x1 - x0).enumerate() {
-            let start = (y0 + row) * w + x0;
-            out[start..start + chunk.len()].copy_from_slice(chunk);
-        }
-    }
-    rays
+    debug_assert_eq!((w, h), (gbuffer.width, gbuffer.height));
+    let mut sum = LightSum { keep: false, ..LightSum::default() };
+    sum.shade(gbuffer, env, lights, accel, vis, tile, out).unwrap_or_else(|e| panic!("shading: {e}"))
 }
 
-fn shade_tile(
-    gbuffer: &GBuffer,
-    env: &EnvMap,
-    lights: &ActiveLights,
-    masks: &[Option<&[u64]>],
-    accel: Option<&Accel>,
-    w: usize,
-    (x0, y0, x1, y1): (usize, usize, usize, usize),
-) -> (Vec<Vec3>, u64) {
-    // The tile's surface points, gathered once so the light loop runs over a dense array,
-    // and the 8×8-pixel blocks they fall in (the blocks of the visibility masks) with each
-    // block's bounding box of shadow-ray origins: the sub-bundles of the cull below.
-    let mut points: Vec<(usize, Vec3A, Vec3A)> = Vec::new();
-    let mut pixel_index: Vec<usize> = Vec::new();
-    let mut block_of: Vec<usize> = Vec::new();
-    let blocks_x = (x1 - 1) / 8 - x0 / 8 + 1;
-    let mut blocks = vec![(Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)); blocks_x * ((y1 - 1) / 8 - y0 / 8 + 1)];
-    let mut pixels = Vec::with_capacity((x1 - x0) * (y1 - y0));
-    for y in y0..y1 {
-        for x in x0..x1 {
-            match gbuffer.pixels[y * w + x] {
-                PrimaryHit::Miss { dir } => pixels.push(env.lookup(dir)),
-                PrimaryHit::Hit { origin, normal, .. } => {
-                    let b = (y / 8 - y0 / 8) * blocks_x + (x / 8 - x0 / 8);
-                    blocks[b] = (blocks[b].0.min(origin), blocks[b].1.max(origin));
-                    points.push((pixels.len(), origin, normal));
-                    pixel_index.push(VisibilityCache::index(x, y, w));
-                    block_of.push(b);
-                    pixels.push(Vec3::ZERO);
-                }
-            }
+/// A constant-radiance light as the exact sum holds it: what it was added with, so that it
+/// can be subtracted bit for bit.
+struct Held {
+    dir: Vec3A,
+    radiance: Vec3,
+    /// Its shadow tests (`None`: no shadows).
+    mask: Option<Arc<Vec<u64>>>,
+}
+
+impl Held {
+    fn same(&self, dir: Vec3A, radiance: Vec3) -> bool {
+        same_dir(self.dir, dir) && self.radiance.to_array().map(f32::to_bits) == radiance.to_array().map(f32::to_bits)
+    }
+}
+
+/// The per-frame sum over the live lights, with the exact sum of the constant-radiance
+/// lights kept from frame to frame where masks are.
+pub struct LightSum {
+    /// Keep the exact sum between frames (off: every frame from zero).
+    keep: bool,
+    geometry: Option<BlockGeometry>,
+    /// Per block, the exact sums (units of `quantum`) of the lights in `holds`.
+    fixed: Vec<[[f64; LANES]; 3]>,
+    quantum: f64,
+    holds: BTreeMap<u32, Held>,
+    /// Per block, the shaded samples, before they are put in row-major order.
+    shaded: Vec<[Vec3; LANES]>,
+    /// Frames shaded by updating the exact sum, and from zero.
+    updated: u64,
+    from_zero: u64,
+    /// Lights added and subtracted over the run.
+    terms: u64,
+}
+
+impl Default for LightSum {
+    fn default() -> Self {
+        LightSum {
+            keep: true,
+            geometry: None,
+            fixed: Vec::new(),
+            quantum: 0.0,
+            holds: BTreeMap::new(),
+            shaded: Vec::new(),
+            updated: 0,
+            from_zero: 0,
+            terms: 0,
         }
     }
-    let mut clear = vec![false; blocks.len()];
-    let mut irradiance = vec![Vec3::ZERO; points.len()];
-    let mut rays = 0u64;
-    let (lo, hi) = points.iter().fold((Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
-    for ((dir, radiance), mask) in lights.dirs.iter().zip(&lights.radiance).zip(masks.iter()) {
-        // A tile's rays towards one light form a parallel bundle: when it misses every mesh,
-        // none of them is occluded (an exact cull, see `Accel::beam_clear`).
-        let accel = accel.filter(|a| mask.is_some() || points.is_empty() || !a.beam_clear(lo, hi, *dir));
-        // One loop per case, so the common ones (a mask, or nothing to test) run without
-        // a branch on the case per pixel; each adds the same terms in the same order.
-        let lit = points.iter().map(|p| p.2.dot(*dir)).zip(pixel_index.iter()).zip(irradiance.iter_mut());
-        match (accel, mask) {
-            (Some(_), Some(m)) => {
-                for ((cos, &px), e) in lit {
-                    if cos > 0.0 && VisibilityCache::bit(m, px) {
-                        *e += *radiance * cos;
-                    }
-                }
-            }
-            (Some(a), None) => {
-                // The same cull per 8×8 block (boxes over the block's surface points, lit or
-                // not): a block's rays that cannot reach a mesh need no tracing even when the
-                // tile's as a whole can.
-                // (One block is the tile itself, whose bundle just failed the test.)
-                for (c, &(lo, hi)) in clear.iter_mut().zip(&blocks) {
-                    *c = blocks.len() > 1 && (lo.x > hi.x || a.beam_clear(lo, hi, *dir));
-                }
-                for ((((cos, _), e), &(_, origin, _)), &b) in lit.zip(&points).zip(&block_of) {
-                    if cos > 0.0 {
-                        if !clear[b] {
-                            rays += 1;
-                            if a.occluded(origin, *dir) {
-                                continue;
-                            }
-                        }
-                        *e += *radiance * cos;
-                    }
-                }
-            }
-            (None, _) => {
-                for ((cos, _), e) in lit {
-                    if cos > 0.0 {
-                        *e += *radiance * cos;
-                    }
-                }
-            }
+}
+
+impl LightSum {
+    /// What the sum did over the run, for `run.json`.
+    pub fn report(&self) -> serde_json::Value {
+        serde_json::json!({
+            "frames_updated": self.updated,
+            "frames_from_zero": self.from_zero,
+            "light_terms": self.terms,
+        })
+    }
+
+    /// Shade one frame into `out` (the sample grid, row-major); returns the shadow rays
+    /// traced for lights without a mask in `vis`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn shade(
+        &mut self,
+        gbuffer: &GBuffer,
+        env: &EnvMap,
+        lights: &ActiveLights,
+        accel: Option<&Accel>,
+        vis: Option<&VisibilityCache>,
+        tile: usize,
+        out: &mut [Vec3],
+    ) -> Result<u64> {
+        let (w, h) = (gbuffer.width, gbuffer.height);
+        let blocks = VisibilityCache::words(w, h);
+        if self.geometry.as_ref().is_none_or(|g| g.normals.len() != blocks) {
+            self.geometry = Some(BlockGeometry::of(gbuffer));
+            self.holds.clear();
+            self.fixed = try_blocks(blocks, [[0.0; LANES]; 3])?;
+            self.shaded = try_blocks(blocks, [Vec3::ZERO; LANES])?;
         }
+        // Every light's shadow tests: kept, or traced now.
+        let kept = |j: usize| {
+            vis.and_then(|v| v.masks.get(&lights.ids[j]).filter(|_| v.mask_dirs.get(&lights.ids[j]).is_some_and(|&d| same_dir(d, lights.dirs[j]))))
+        };
+        let missing: Vec<usize> = (0..lights.len()).filter(|&j| accel.is_some() && kept(j).is_none()).collect();
+        let (traced, rays) = match accel {
+            Some(a) if !missing.is_empty() => {
+                let t = trace_masks(a, gbuffer, &missing.iter().map(|&j| lights.dirs[j]).collect::<Vec<_>>())?;
+                let rays = t.iter().map(|x| x.1).sum();
+                (t.into_iter().map(|x| Arc::new(x.0)).collect::<Vec<_>>(), rays)
+            }
+            _ => (Vec::new(), 0),
+        };
+        let mut fresh = missing.iter().copied().zip(traced).collect::<BTreeMap<usize, Arc<Vec<u64>>>>();
+        let masks: Vec<Option<Arc<Vec<u64>>>> =
+            (0..lights.len()).map(|j| if accel.is_none() { None } else { kept(j).cloned().or_else(|| fresh.remove(&j)) }).collect();
+        // The exact sum: updated where it holds the lights of the frame before and masks
+        // are kept (so that every light it holds can be subtracted), else from zero.
+        let quantum = if lights.quantum > 0.0 {
+            lights.quantum
+        } else {
+            let bound = (0..lights.len())
+                .filter(|&j| !lights.tracked.get(j).copied().unwrap_or(false))
+                .map(|j| lights.radiance[j].abs().max_element() as f64)
+                .sum();
+            ActiveLights::quantum_for(bound)
+        };
+        let constant: Vec<usize> = (0..lights.len()).filter(|&j| !lights.tracked.get(j).copied().unwrap_or(false)).collect();
+        let keep = self.keep && (accel.is_none() || vis.is_some()) && missing.is_empty();
+        let mut removed: Vec<Held> = Vec::new();
+        let mut added: Vec<usize> = Vec::new();
+        if keep && quantum == self.quantum {
+            let now: BTreeMap<u32, usize> = constant.iter().map(|&j| (lights.ids[j], j)).collect();
+            let gone: Vec<u32> = self
+                .holds
+                .iter()
+                .filter(|(id, held)| now.get(id).is_none_or(|&j| !held.same(lights.dirs[j], lights.radiance[j])))
+                .map(|(id, _)| *id)
+                .collect();
+            for id in gone {
+                removed.extend(self.holds.remove(&id));
+            }
+            added = constant.iter().copied().filter(|&j| !self.holds.contains_key(&lights.ids[j])).collect();
+        }
+        let update = keep && quantum == self.quantum && removed.len() + added.len() < constant.len().max(1);
+        if !update {
+            removed.clear();
+            self.holds.clear();
+            added = constant.clone();
+            self.fixed.par_iter_mut().for_each(|b| *b = [[0.0; LANES]; 3]);
+            self.from_zero += 1;
+        } else {
+            self.updated += 1;
+        }
+        self.quantum = quantum;
+        let term = |j: usize| Term { dir: lights.dirs[j], radiance: lights.radiance[j], mask: masks[j].as_deref().map(Vec::as_slice) };
+        let ops: Vec<(Term, f64)> = removed
+            .iter()
+            .map(|held| (Term { dir: held.dir, radiance: held.radiance, mask: held.mask.as_deref().map(Vec::as_slice) }, -1.0))
+            .chain(added.iter().map(|&j| (term(j), 1.0)))
+            .collect();
+        let tracked: Vec<Term> = (0..lights.len()).filter(|&j| lights.tracked.get(j).copied().unwrap_or(false)).map(term).collect();
+        self.terms += (ops.len() + tracked.len()) as u64;
+        let geometry = self.geometry.as_ref().expect("set above");
+        let per_item = tile.max(1).div_ceil(8).pow(2);
+        self.fixed.par_chunks_mut(per_item).zip(self.shaded.par_chunks_mut(per_item)).enumerate().for_each(|(item, (fixed, shaded))| {
+            for (i, (acc, px)) in fixed.iter_mut().zip(shaded.iter_mut()).enumerate() {
+                let b = item * per_item + i;
+                let n = &geometry.normals[b];
+                add_fixed(acc, n, b, &ops, quantum);
+                let mut float = [[0.0f32; LANES]; 3];
+                if !tracked.is_empty() {
+                    add_float(&mut float, n, b, &tracked);
+                }
+                let (x0, y0) = (8 * (b % geometry.blocks_x), 8 * (b / geometry.blocks_x));
+                for (k, p) in px.iter_mut().enumerate() {
+                    let (x, y) = (x0 + k % 8, y0 + k / 8);
+                    if x >= w || y >= h {
+                        continue;
+                    }
+                    *p = match gbuffer.pixels[y * w + x] {
+                        PrimaryHit::Miss { dir } => env.lookup_with_uv(dir, geometry.miss_uv[b][k]),
+                        PrimaryHit::Hit { brdf, .. } => brdf * irradiance(acc, &float, k, quantum),
+                    };
+                }
+            }
+        });
+        if self.keep && keep {
+            for &j in &added {
+                let held = Held { dir: lights.dirs[j], radiance: lights.radiance[j], mask: masks[j].clone() };
+                self.holds.insert(lights.ids[j], held);
+            }
+        } else {
+            self.holds.clear();
+        }
+        // Blocks to rows.
+        let blocks_x = geometry.blocks_x;
+        out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+            for (x, p) in row.iter_mut().enumerate() {
+                let k = VisibilityCache::index(x, y, w);
+                *p = self.shaded[k / LANES][k % LANES];
+            }
+            let _ = blocks_x;
+        });
+        Ok(rays)
     }
-    for (k, &(p, _, _)) in points.iter().enumerate() {
-        let y = y0 + p / (x1 - x0);
-        let x = x0 + p % (x1 - x0);
-        let PrimaryHit::Hit { brdf, .. } = gbuffer.pixels[y * w + x] else { unreachable!() };
-        pixels[p] = brdf * irradiance[k];
-    }
-    (pixels, rays)
+}
+
+/// `n` copies of `v`, allocated fallibly.
+fn try_blocks<T: Clone>(n: usize, v: T) -> Result<Vec<T>> {
+    let mut out = Vec::new();
+    out.try_reserve_exact(n)
+        .map_err(|_| Error::OutOfMemory { bytes: (n * std::mem::size_of::<T>()) as u64, what: "the shading sums".into() })?;
+    out.resize(n, v);
+    Ok(out)
 }

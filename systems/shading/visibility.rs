@@ -16,15 +16,15 @@
 //! for masks they use once. Memory: `⌈W/8⌉·⌈H/8⌉ · 8` bytes per live light (32 KiB at
 //! 512×512), in 8×8-pixel blocks of one word (see [`VisibilityCache`]).
 
-use crate::resources::{PrimaryHit, Resources, VisibilityCache};
+use super::accumulate::cos_theta;
+use crate::accel::Accel;
+use crate::resources::{GBuffer, PrimaryHit, Resources, VisibilityCache};
 use crate::schedule::{Role, System};
 use crate::{Error, Result};
 use glam::Vec3A;
 use hecs::World;
 use rayon::prelude::*;
-
-/// Mask words per parallel work item (64 words = 64 blocks of 8×8 pixels).
-const BLOCK_WORDS: usize = 64;
+use std::sync::Arc;
 
 /// Keeps one visibility mask per live light.
 pub struct CacheVisibility;
@@ -54,7 +54,7 @@ impl System for CacheVisibility {
         let new: Vec<usize> = (0..res.active.len())
             .filter(|&j| {
                 let id = res.active.ids[j];
-                cache.mask_dirs.get(&id).is_none_or(|d| d.to_array().map(f32::to_bits) != res.active.dirs[j].to_array().map(f32::to_bits))
+                cache.mask_dirs.get(&id).is_none_or(|&d| !same_dir(d, res.active.dirs[j]))
             })
             .collect();
         for &j in &new {
@@ -63,64 +63,107 @@ impl System for CacheVisibility {
         // The lights alive before this frame reuse their masks: the rays a fresh trace of
         // them would cost (the same cull applies) are avoided.
         let reused: u64 = cache.mask_rays.values().sum();
-        let (w, h) = (gbuffer.width, gbuffer.height);
-        let words = VisibilityCache::words(w, h);
-        // Work items are (new light, run of words), so a frame with only a few new lights
-        // still keeps every thread busy; each item fills its own words of the mask.
-        let blocks = words.div_ceil(BLOCK_WORDS);
-        let traced: Vec<(Vec<u64>, u64)> = (0..new.len() * blocks)
-            .into_par_iter()
-            .map(|item| {
-                let (j, b) = (new[item / blocks], item % blocks);
-                let dir = res.active.dirs[j];
-                let w0 = b * BLOCK_WORDS;
-                let w1 = (w0 + BLOCK_WORDS).min(words);
-                let mut block = vec![0u64; w1 - w0];
-                let mut rays = 0;
-                for word in w0..w1 {
-                    // The word's 8×8 pixels (clipped at the image's edge): lit ones, and
-                    // whether their parallel shadow rays can reach any mesh at all (an exact
-                    // cull, see `Accel::beam_clear`).
-                    let (bx, by) = (8 * (word % w.div_ceil(8)), 8 * (word / w.div_ceil(8)));
-                    let pixels = (by..(by + 8).min(h)).flat_map(|y| (bx..(bx + 8).min(w)).map(move |x| (x, y)));
-                    let lit = |(x, y): (usize, usize)| match &gbuffer.pixels[y * w + x] {
-                        PrimaryHit::Hit { origin, normal, .. } if normal.dot(dir) > 0.0 => Some(*origin),
-                        _ => None,
-                    };
-                    let (mut lo, mut hi) = (Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN));
-                    for o in pixels.clone().filter_map(lit) {
-                        (lo, hi) = (lo.min(o), hi.max(o));
-                    }
-                    if lo.x > hi.x {
-                        continue; // no lit pixel in this word
-                    }
-                    let clear = accel.beam_clear(lo, hi, dir);
-                    for (x, y) in pixels {
-                        let Some(origin) = lit((x, y)) else { continue };
-                        if clear || {
-                            rays += 1;
-                            !accel.occluded(origin, dir)
-                        } {
-                            block[word - w0] |= 1 << (VisibilityCache::index(x, y, w) & 63);
-                        }
-                    }
-                }
-                (block, rays)
-            })
-            .collect();
-        cache.rays_this_frame = traced.iter().map(|t| t.1).sum();
-        for (n, chunk) in traced.chunks(blocks.max(1)).enumerate() {
-            let mut mask = Vec::new();
-            mask.try_reserve_exact(words).map_err(|_| Error::OutOfMemory { bytes: 8 * words as u64, what: "a visibility mask".into() })?;
-            mask.extend(chunk.iter().flat_map(|(block, _)| block.iter().copied()));
-            cache.masks.insert(res.active.ids[new[n]], mask);
-            cache.mask_dirs.insert(res.active.ids[new[n]], res.active.dirs[new[n]]);
-            cache.mask_rays.insert(res.active.ids[new[n]], chunk.iter().map(|(_, r)| r).sum());
+        // Masks traced up front (`trace_masks`) are taken where they were traced towards
+        // the light's direction now; the others are traced here.
+        let mut taken: Vec<(usize, Arc<Vec<u64>>, u64)> = Vec::new();
+        let mut to_trace: Vec<usize> = Vec::new();
+        for &j in &new {
+            let id = res.active.ids[j];
+            match cache.prepared.remove(&id) {
+                Some((d, m, r)) if same_dir(d, res.active.dirs[j]) => taken.push((j, m, r)),
+                _ => to_trace.push(j),
+            }
         }
+        let dirs: Vec<Vec3A> = to_trace.iter().map(|&j| res.active.dirs[j]).collect();
+        let traced = trace_masks(accel, gbuffer, &dirs)?;
+        cache.rays_this_frame = traced.iter().map(|t| t.1).sum();
+        for (j, mask, rays) in to_trace.into_iter().zip(traced).map(|(j, (m, r))| (j, Arc::new(m), r)).chain(taken) {
+            let id = res.active.ids[j];
+            cache.masks.insert(id, mask);
+            cache.mask_dirs.insert(id, res.active.dirs[j]);
+            cache.mask_rays.insert(id, rays);
+        }
+        let words = VisibilityCache::words(gbuffer.width, gbuffer.height);
         res.stats.shadow_rays_reused.push(reused);
         cache.peak_masks = cache.peak_masks.max(cache.masks.len());
         let peak_bytes = cache.peak_masks * words * 8;
         res.reports.insert(self.name().into(), serde_json::json!({ "peak_live_masks": cache.peak_masks, "peak_mask_bytes": peak_bytes }));
         Ok(())
     }
+}
+
+/// True when two directions are bit-identical (a mask is reused only then).
+pub fn same_dir(a: Vec3A, b: Vec3A) -> bool {
+    a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits)
+}
+
+/// One mask per direction in `dirs` (see [`VisibilityCache`] for the layout), with the shadow
+/// rays each cost: a bit is set where the sample is a surface point with `n·ω > 0`
+/// ([`cos_theta`]) whose shadow ray escapes. Work items are (light, band of two block rows),
+/// so a few lights still keep every thread busy; each item fills its own words. Within a band,
+/// the parallel rays of a 16×16 tile are culled as one bundle first (an exact cull, see
+/// `Accel::beam_clear`), then, where that fails, each 8×8 block's.
+pub fn trace_masks(accel: &Accel, gbuffer: &GBuffer, dirs: &[Vec3A]) -> Result<Vec<(Vec<u64>, u64)>> {
+    let (w, h) = (gbuffer.width, gbuffer.height);
+    let words = VisibilityCache::words(w, h);
+    let bx = w.div_ceil(8);
+    let bands = h.div_ceil(8).div_ceil(2);
+    let traced: Vec<(Vec<u64>, u64)> = (0..dirs.len() * bands)
+        .into_par_iter()
+        .map(|item| {
+            let (dir, band) = (dirs[item / bands], item % bands);
+            let rows = (2 * band)..(2 * band + 2).min(h.div_ceil(8));
+            let w0 = rows.start * bx;
+            let mut out = vec![0u64; rows.len() * bx];
+            let mut rays = 0;
+            let lit = |(x, y): (usize, usize)| match &gbuffer.pixels[y * w + x] {
+                PrimaryHit::Hit { origin, normal, .. } if cos_theta(*normal, dir) > 0.0 => Some(*origin),
+                _ => None,
+            };
+            let block_pixels = |word: usize| {
+                let (x0, y0) = (8 * (word % bx), 8 * (word / bx));
+                (y0..(y0 + 8).min(h)).flat_map(move |y| (x0..(x0 + 8).min(w)).map(move |x| (x, y)))
+            };
+            let bounds = |word: usize| {
+                let (mut lo, mut hi) = (Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN));
+                for o in block_pixels(word).filter_map(lit) {
+                    (lo, hi) = (lo.min(o), hi.max(o));
+                }
+                (lo, hi)
+            };
+            for col in (0..bx).step_by(2) {
+                let tile: Vec<usize> = rows.clone().flat_map(|r| (col..(col + 2).min(bx)).map(move |c| r * bx + c)).collect();
+                let boxes: Vec<(Vec3A, Vec3A)> = tile.iter().map(|&word| bounds(word)).collect();
+                let (lo, hi) = boxes.iter().fold((Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)), |(lo, hi), b| (lo.min(b.0), hi.max(b.1)));
+                if lo.x > hi.x {
+                    continue; // no lit pixel in this tile
+                }
+                let tile_clear = accel.beam_clear(lo, hi, dir);
+                for (&word, &(lo, hi)) in tile.iter().zip(&boxes) {
+                    if lo.x > hi.x {
+                        continue;
+                    }
+                    let clear = tile_clear || (tile.len() > 1 && accel.beam_clear(lo, hi, dir));
+                    for (x, y) in block_pixels(word) {
+                        let Some(origin) = lit((x, y)) else { continue };
+                        if clear || {
+                            rays += 1;
+                            !accel.occluded(origin, dir)
+                        } {
+                            out[word - w0] |= 1 << (VisibilityCache::index(x, y, w) & 63);
+                        }
+                    }
+                }
+            }
+            (out, rays)
+        })
+        .collect();
+    let mut out = Vec::with_capacity(dirs.len());
+    for chunk in traced.chunks(bands.max(1)) {
+        let mut mask = Vec::new();
+        mask.try_reserve_exact(words).map_err(|_| Error::OutOfMemory { bytes: 8 * words as u64, what: "a visibility mask".into() })?;
+        mask.extend(chunk.iter().flat_map(|(band, _)| band.iter().copied()));
+        out.push((mask, chunk.iter().map(|(_, r)| r).sum()));
+    }
+    Ok(out)
 }
