@@ -59,7 +59,8 @@ fn run(threads: usize, scene: Scene, out: &std::path::Path) -> Row {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     let scene = scene.resolve(&Overrides::default()).unwrap();
     let (exposure, tone_map) = (scene.output.exposure, scene.output.tone_map);
-    let p: Played = pool.install(|| play(scene, &PlayOptions { out: Some(out.to_path_buf()), replace: true, ..Default::default() })).unwrap();
+    let p: Played =
+        pool.install(|| play(scene, &PlayOptions { out: Some(out.to_path_buf()), replace: true, ..Default::default() })).unwrap();
     let r = &p.resources;
     let frames = r.stats.lights_active.len() as f64;
     let sum_s: f64 = r.timings.frame_seconds(Role::is_method_cost).iter().sum::<f64>() / frames;

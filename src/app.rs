@@ -271,7 +271,9 @@ pub fn summary(p: &Played) -> String {
         ));
     }
     if let Some(b) = r.stats.reuse_bound() {
-        s.push_str(&format!("reuse bound B = {b:.2} (lights alive per frame ÷ lights traced on birth or move: the most reusing shadow tests can save)\n"));
+        s.push_str(&format!(
+            "reuse bound B = {b:.2} (lights alive per frame ÷ lights traced on birth or move: the most reusing shadow tests can save)\n"
+        ));
     }
     if let Some(fps) = r.timings.playback_frames_per_second() {
         let out: f64 = r.timings.frame_seconds(|role| role == Role::Output).iter().sum::<f64>()

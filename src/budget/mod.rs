@@ -135,9 +135,12 @@ impl Estimate {
         let reuse = lights
             && scene.schedule.shading.reads_visibility_masks()
             && scene.run.reuse_visibility
-            && (scene.run.lights.is_some() || (scene.schedule.clusterer().lights_persist() && !scene.schedule.clusterer().lights_move()));
+            && (scene.run.lights.is_some()
+                || scene.schedule.shading.masks_up_front()
+                || (scene.schedule.clusterer().lights_persist() && !scene.schedule.clusterer().lights_move()));
         if reuse && sampled {
-            // At most every light alive at once: the bound, whatever lifetimes the clustering finds.
+            // At most every light alive at once: the bound, whatever lifetimes the clustering
+            // finds (and what masks traced up front hold: every light of the run).
             let n = scene.schedule.clusterer().lights_made(scene.frame_count, scene.schedule.sampler().samples_per_frame(), 1.0) as u64;
             let s = scene.camera.pixel_samples.max(1).isqrt() as u64;
             let words = (w * s).div_ceil(8) * (h * s).div_ceil(8);

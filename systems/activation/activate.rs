@@ -38,8 +38,7 @@ impl System for ActivateLights {
         // with the quantum of the full run.
         let quantum = *self.quantum.get_or_insert_with(|| {
             let mut q = world.query::<(&Light, Option<&RadianceTrack>)>();
-            let bound: f64 =
-                q.iter().filter(|(_, track)| track.is_none()).map(|(l, _)| l.radiance.abs().max_element() as f64).sum();
+            let bound: f64 = q.iter().filter(|(_, track)| track.is_none()).map(|(l, _)| l.radiance.abs().max_element() as f64).sum();
             ActiveLights::quantum_for(bound)
         });
         let mut alive: Vec<(u32, Vec3, Vec3, bool)> = Vec::new();

@@ -197,11 +197,7 @@ pub fn add_float(acc: &mut [[f32; LANES]; 3], n: &BlockNormals, block: usize, te
 /// Lane `k`'s irradiance from a block's two sums: `f32(fixed · q) + float`.
 #[inline]
 pub fn irradiance(fixed: &[[f64; LANES]; 3], float: &[[f32; LANES]; 3], k: usize, q: f64) -> Vec3 {
-    Vec3::new(
-        (fixed[0][k] * q) as f32 + float[0][k],
-        (fixed[1][k] * q) as f32 + float[1][k],
-        (fixed[2][k] * q) as f32 + float[2][k],
-    )
+    Vec3::new((fixed[0][k] * q) as f32 + float[0][k], (fixed[1][k] * q) as f32 + float[1][k], (fixed[2][k] * q) as f32 + float[2][k])
 }
 
 #[cfg(test)]

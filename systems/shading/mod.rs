@@ -21,9 +21,9 @@ mod tiles;
 mod visibility;
 
 pub use bvh::BuildBvh;
+pub use prepare::TraceMasks;
 pub use primary::TracePrimary;
 pub use reference::{render_reference, PixelPoints, Reference, ReferenceImage, ReferenceParams, ShadeReference};
-pub use prepare::TraceMasks;
 pub use tiles::{shade_frame, shade_frame_with, LightSum, Masks, ShadeTiles, Tiles};
 pub use visibility::{trace_masks, CacheVisibility};
 

@@ -251,7 +251,9 @@ impl LightSum {
         }
         // Every light's shadow tests: kept, or traced now.
         let kept = |j: usize| {
-            vis.and_then(|v| v.masks.get(&lights.ids[j]).filter(|_| v.mask_dirs.get(&lights.ids[j]).is_some_and(|&d| same_dir(d, lights.dirs[j]))))
+            vis.and_then(|v| {
+                v.masks.get(&lights.ids[j]).filter(|_| v.mask_dirs.get(&lights.ids[j]).is_some_and(|&d| same_dir(d, lights.dirs[j])))
+            })
         };
         let missing: Vec<usize> = (0..lights.len()).filter(|&j| accel.is_some() && kept(j).is_none()).collect();
         let (traced, rays) = match accel {

@@ -134,7 +134,8 @@ pub fn trace_masks(accel: &Accel, gbuffer: &GBuffer, dirs: &[Vec3A]) -> Result<V
             for col in (0..bx).step_by(2) {
                 let tile: Vec<usize> = rows.clone().flat_map(|r| (col..(col + 2).min(bx)).map(move |c| r * bx + c)).collect();
                 let boxes: Vec<(Vec3A, Vec3A)> = tile.iter().map(|&word| bounds(word)).collect();
-                let (lo, hi) = boxes.iter().fold((Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)), |(lo, hi), b| (lo.min(b.0), hi.max(b.1)));
+                let (lo, hi) =
+                    boxes.iter().fold((Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)), |(lo, hi), b| (lo.min(b.0), hi.max(b.1)));
                 if lo.x > hi.x {
                     continue; // no lit pixel in this tile
                 }
