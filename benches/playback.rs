@@ -16,6 +16,7 @@ use dibl_ecs::scene::{Overrides, Scene};
 use dibl_ecs::schedule::Role;
 use dibl_ecs::systems::clustering::{ClustererConfig, RadianceMode, Track};
 use dibl_ecs::systems::shading::{Masks, ShadingConfig, Tiles};
+use rayon::prelude::*;
 use std::time::Instant;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -23,10 +24,10 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// k-means lights per 48 frames for about 200 alive per frame on this VEM (paper.ron's
-/// k = 512 gives 71; lights alive grow about linearly with k, measured: see the table's
-/// `lights/frame`).
-const K: u32 = 1440;
+/// k-means lights per 48 frames for about 200 alive per frame on this VEM at 512×512: chosen
+/// by measurement, not tuned for speed (k = 1440 gave 135 alive per frame; lights alive grow
+/// about linearly with k; the table's `lights alive/frame` column shows what this k gives).
+const K: u32 = 2130;
 
 fn scene(radiance: RadianceMode, track: Option<Track>) -> Scene {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.ron");
@@ -69,7 +70,10 @@ fn run(threads: usize, scene: Scene, out: &std::path::Path) -> Row {
     let t0 = Instant::now();
     let mut bytes = 0usize;
     for _ in 0..reps {
-        bytes += pool.install(|| srgb8_image(&r.framebuffer, exposure, tone_map)).len();
+        // In parallel over rows of pixels, as a player would (the same bytes as one call).
+        bytes += pool
+            .install(|| r.framebuffer.par_chunks(4096).map(|c| srgb8_image(c, exposure, tone_map)).collect::<Vec<Vec<u8>>>().concat())
+            .len();
     }
     assert!(bytes > 0);
     let tone_s = t0.elapsed().as_secs_f64() / reps as f64;

@@ -49,7 +49,11 @@ fn a_huge_image_is_refused_before_it_allocates() {
     let out = run(&["play", scene.to_str().unwrap(), "--out", out_dir.to_str().unwrap()], &[]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("camera.width/height") && err.contains("G-buffer") && err.contains("--force"), "{err}");
+    // The largest term named: the per-sample buffers (the shader's sum over lights, then the G-buffer).
+    assert!(
+        err.contains("camera.width/height") && (err.contains("G-buffer") || err.contains("sum over lights")) && err.contains("--force"),
+        "{err}"
+    );
     assert!(peak(&out) < 100 << 20, "a refused run held {} bytes", peak(&out));
     assert!(!out_dir.exists(), "a refused run created its output folder");
     // `plan` shows the same estimate without refusing.

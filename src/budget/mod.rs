@@ -16,6 +16,10 @@ use crate::{Error, Result};
 use glam::Vec3;
 use std::mem::size_of;
 
+/// Bytes per sample of `shade_tiles`'s sum over lights: exact sums `3 × f64`, the shaded
+/// value `3 × f32`, the block normal `3 × f32` and a miss's `(u, v)` `2 × f64`.
+const SUM_BYTES_PER_SAMPLE: u64 = 24 + 12 + 12 + 16;
+
 /// The default limit as a fraction of the machine's physical memory: leaves room for the
 /// operating system, other programs and what the estimate does not count (the BVH, the
 /// binary, allocator slack).
@@ -83,6 +87,17 @@ impl Estimate {
                 what: format!("the sample grid before the box filter ({w}×{h}×{n_sub} RGB f32)"),
                 bytes: grid * size_of::<Vec3>() as u64,
                 field: "camera.pixel_samples",
+            });
+        }
+        if lights {
+            // `shade_tiles`'s sum over lights on 8×8 blocks: per sample its exact sums (3 f64),
+            // the shaded value (RGB f32), the normal (3 f32) and a miss's (u, v) (2 f64).
+            let s = n_sub.isqrt();
+            let samples = (w * s).div_ceil(8) * (h * s).div_ceil(8) * 64;
+            terms.push(Term {
+                what: format!("the sum over lights ({samples} samples in 8×8 blocks, {SUM_BYTES_PER_SAMPLE} bytes each)"),
+                bytes: samples * SUM_BYTES_PER_SAMPLE,
+                field: "camera.width/height/pixel_samples",
             });
         }
         if scene.output.formats.contains(&Format::Gif) {

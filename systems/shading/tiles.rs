@@ -347,13 +347,11 @@ impl LightSum {
             self.holds.clear();
         }
         // Blocks to rows.
-        let blocks_x = geometry.blocks_x;
         out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
             for (x, p) in row.iter_mut().enumerate() {
                 let k = VisibilityCache::index(x, y, w);
                 *p = self.shaded[k / LANES][k % LANES];
             }
-            let _ = blocks_x;
         });
         Ok(rays)
     }
