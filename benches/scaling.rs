@@ -5,6 +5,13 @@
 //!
 //! `cargo bench --bench scaling` prints a markdown table. Peak memory is the process's
 //! VmHWM after the row, so it only grows down the table; the per-row growth is what counts.
+//!
+//! A second table (`cargo bench --bench scaling -- long` prints it alone) plays
+//! `scenes/sun-sky-long.ron` whole at 100, 1000 and 10 000 frames (k per frame of
+//! scenes/paper.ron, windowed clustering), each in its own `dibl-ecs play` process so that
+//! its peak memory (VmHWM, from `run.json`) is the row's own: clustering seconds (every
+//! window), how the windows stopped, peak memory of the whole play, and the render per
+//! frame with shadow reuse.
 
 use dibl_ecs::app::{play, PlayOptions};
 use dibl_ecs::resources::Resources;
@@ -68,7 +75,73 @@ fn row(label: &str, scene: Scene) {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// One row of the long-sequence table: `scenes/sun-sky-long.ron` at `frames` frames, k
+/// scaled to keep its k per frame, played whole by the binary in a process of its own.
+fn long_row(frames: u32) {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("scenes/sun-sky-long.ron")).unwrap();
+    let k = (512.0 * frames as f64 / 48.0).round() as u32;
+    let text = text.replace("frames: 10000,", &format!("frames: {frames},")).replace("k: 106667,", &format!("k: {k},"));
+    let dir = std::env::temp_dir().join(format!("dibl-bench-long-{frames}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    // Beside the bundled scene, so its asset paths resolve.
+    let scene = root.join(format!("scenes/.bench-long-{frames}.ron"));
+    std::fs::write(&scene, text).unwrap();
+    let t0 = std::time::Instant::now();
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_dibl-ecs"))
+        .args(["play", scene.to_str().unwrap(), "--out", dir.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    let _ = std::fs::remove_file(&scene);
+    assert!(status.success(), "play of {frames} frames failed");
+    let wall = t0.elapsed().as_secs_f64();
+    let run: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap();
+    let stage = |n: &str| {
+        run["timings"]["preprocess"].as_array().unwrap().iter().filter(|e| e[0] == n).map(|e| e[1].as_f64().unwrap()).sum::<f64>()
+    };
+    let km = &run["reports"]["cluster_kmeans"];
+    let roles = &run["timings"]["roles"];
+    let per_frame: f64 = run["timings"]["per_frame"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .filter(|(name, _)| matches!(roles[name.as_str()].as_str(), Some("activation" | "visibility" | "shader")))
+        .map(|(_, v)| v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).sum::<f64>())
+        .sum::<f64>()
+        / frames as f64;
+    let alive = run["stats"]["lights_active"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).sum::<f64>() / frames as f64;
+    println!(
+        "| {frames} | {k} | {} | {:.1} | {:.1} | {} / {} / {} | {:.1} | {:.1} | {:.0} | {:.0} |",
+        run["stats"]["samples"],
+        stage("sample_importance") + stage("load_environment"),
+        stage("cluster_kmeans"),
+        km["windows_converged"],
+        km["windows_cycle"],
+        km["windows_capped"],
+        alive,
+        1e3 * per_frame,
+        run["peak_memory_bytes"].as_f64().unwrap_or(0.0) / (1 << 20) as f64,
+        wall,
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 fn main() {
+    let long_only = std::env::args().any(|a| a == "long");
+    if !long_only {
+        short_table();
+    }
+    println!();
+    println!("| frames | k | samples | VEM + sampling s | clustering s (all windows) | windows converged / cycle / capped | lights alive/frame | render ms/frame (reuse) | peak MiB (whole play) | play s |");
+    println!("|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|");
+    for n in [100, 1000, 10_000] {
+        long_row(n);
+    }
+}
+
+fn short_table() {
     println!("| varied | samples | triangles | VEM + sampling s | clustering s | iterations | lights alive/frame | shading ms/frame | shadow rays/frame | peak MiB so far |");
     println!("|---|---:|---:|---:|---:|---|---:|---:|---:|---:|");
     for n in [10, 100, 1000] {

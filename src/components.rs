@@ -1,7 +1,7 @@
 //! Components: the plain data that lives in the [`hecs::World`].
 //!
-//! Entities come in five kinds, told apart by their components:
-//! - a **frame** of the VEM: [`EnvFrame`];
+//! Entities come in four kinds, told apart by their components (the VEM's frames are not
+//! entities: they are made on demand, see [`Vem`](crate::envmap::Vem));
 //! - a **sample** drawn from a frame: [`Sample`] (+ [`ClusterId`] once clustered);
 //! - a **cluster** of samples: [`Cluster`];
 //! - a **light** made from samples: [`Light`], [`Lifetime`], optionally [`RadianceTrack`]
@@ -13,19 +13,9 @@
 //! hecs iterates entities in arbitrary order, so every kind that is summed or written
 //! carries a stable integer id; systems sort by it before any float reduction.
 
-use crate::envmap::EnvMap;
 use crate::geometry::Mesh;
 use glam::Vec3;
 use std::sync::Arc;
-
-/// One frame of the video environment map.
-#[derive(Clone, Debug)]
-pub struct EnvFrame {
-    /// Frame number, from 0.
-    pub index: u32,
-    /// The lat-long radiance of this frame.
-    pub map: Arc<EnvMap>,
-}
 
 /// One importance sample of one frame: a candidate virtual directional light (paper §3.1).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -61,6 +61,9 @@ pub struct Resources {
     pub score_thumbs: Vec<crate::scoring::Thumb>,
     /// Where long systems report what they are doing (a progress line), when someone shows it.
     pub progress: Option<Progress>,
+    /// The VEM's frames, made on demand ([`Vem::frame`](crate::envmap::Vem::frame) keeps the
+    /// last one): no system holds more than the frames it works on.
+    pub vem: Arc<crate::envmap::Vem>,
     /// The fingerprint of the scene's environment, when the caller computed it (`play`
     /// does, once); `lights.ron` records it and `load_lights` checks it.
     pub environment: Option<crate::fingerprint::EnvFingerprint>,
@@ -98,6 +101,7 @@ impl Resources {
             score_thumbs: Vec::new(),
             progress: None,
             environment: None,
+            vem: Arc::new(crate::envmap::Vem::new(scene.environment.clone(), scene.input.clone(), scene.assets.clone())),
             scene,
         }
     }

@@ -2,7 +2,7 @@
 //! trait on hand-built worlds and on real sun-sky samples, plus its metric and iteration
 //! exposed for direct checks.
 
-use dibl_ecs::components::{Cluster, ClusterId, EnvFrame, Lifetime, Light, RadianceTrack, Sample};
+use dibl_ecs::components::{Cluster, ClusterId, Lifetime, Light, RadianceTrack, Sample};
 use dibl_ecs::resources::Resources;
 use dibl_ecs::rng::{stream, uniform_f64};
 use dibl_ecs::scene::{Assets, EnvironmentConfig, Scene};
@@ -226,15 +226,15 @@ fn one_ron_line_switches_to_kmeans_with_defaults() {
     let scene =
         Scene::parse(&scene_text(10, "KMeans(k: 512, alpha: 3.0, beta: 3.0, gamma: 1.0)"), Path::new("t.ron"), Assets::Dir(".".into()))
             .expect("parses");
-    let ClustererConfig::KMeans(KMeans { k, alpha, beta, gamma, max_iterations, seed, init, luminance, radiance, accelerate, track }) =
+    let ClustererConfig::KMeans(KMeans { k, alpha, beta, gamma, max_iterations, seed, init, luminance, radiance, accelerate, track, window }) =
         scene.schedule.clusterer().clone()
     else {
         panic!("not KMeans: {:?}", scene.schedule.clusterer())
     };
     assert_eq!((k, alpha, beta, gamma, max_iterations, seed), (512, 3.0, 3.0, 1.0, 300, None));
     assert_eq!(
-        (init, luminance, radiance, accelerate, track),
-        (KMeansInit::Random, LuminanceScale::Linear, RadianceMode::SpanAverage, true, None)
+        (init, luminance, radiance, accelerate, track, window),
+        (KMeansInit::Random, LuminanceScale::Linear, RadianceMode::SpanAverage, true, None, None)
     );
     let sys = scene.schedule.clusterer().build(scene.schedule.seed);
     assert_eq!(sys.name(), "cluster_kmeans");
@@ -701,7 +701,6 @@ fn sun_sky_per_frame_mode_is_unbiased_in_every_frame() {
     sys.run(&mut world, &mut res).expect("cluster");
     let made = collect(&world);
     check_invariants(&made, &samples, RadianceMode::PerFrame);
-    assert!(world.query::<&EnvFrame>().iter().count() == frames as usize);
     // Through activation: every frame's active radiance sums to that frame's Σ c.
     for t in 0..frames {
         res.frame = t;

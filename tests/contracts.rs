@@ -5,7 +5,7 @@
 
 use crate::common::{chi2, chi2_p_value, scene_in, temp_dir, world_for};
 use dibl_ecs::color::luminance;
-use dibl_ecs::components::{DirectionTrack, EnvFrame, Lifetime, Light, RadianceTrack, Sample};
+use dibl_ecs::components::{DirectionTrack, Lifetime, Light, RadianceTrack, Sample};
 use dibl_ecs::envmap::io::write_exr;
 use dibl_ecs::envmap::{EnvMap, Interpolation};
 use dibl_ecs::resources::{PrimaryHit, Resources};
@@ -260,9 +260,7 @@ fn every_clusterer_keeps_its_contract() {
             Energy::Exact | Energy::Moment => {
                 // Against the maps themselves: every frame's power, exactly, or (moments: a
                 // cell's moment along its light is at most its power) at most and not nothing.
-                let mut maps: Vec<(u32, DVec3)> = world.query::<&EnvFrame>().iter().map(|f| (f.index, f.map.power())).collect();
-                maps.sort_by_key(|m| m.0);
-                assert_eq!(maps.len() as u32, frames, "{name}: frames loaded");
+                let maps: Vec<(u32, DVec3)> = (0..frames).map(|t| (t, res.vem.load(t).expect("frame").0.power())).collect();
                 for (t, want) in maps {
                     let alive: DVec3 = lights
                         .iter()
@@ -472,11 +470,9 @@ fn every_family_says_truly_whether_it_uses_the_seed() {
         );
         let (world, _, _) = preprocess(&text, &dir);
         let samples = samples_of(&world);
-        let maps: Vec<EnvFrame> = world.query::<&EnvFrame>().iter().cloned().collect();
         let lights = |seed: u64| {
             let (mut w, mut res) = world_for(scene_in(&text, &dir), &dir.join("out"));
             w.spawn_batch(samples.iter().map(|s| (*s,)));
-            w.spawn_batch(maps.iter().map(|f| (f.clone(),)));
             preset.build(seed).run(&mut w, &mut res).unwrap_or_else(|e| panic!("{name}: {e}"));
             format!("{:?}", lights_of(&w))
         };

@@ -181,7 +181,14 @@ fn every_bundled_scene_renders_identical_bytes_for_1_and_2_threads_and_on_rerun(
             continue;
         }
         let name = scene.file_stem().unwrap().to_string_lossy().into_owned();
-        let frames = dibl_ecs::scene::Scene::load(&scene).unwrap().frame_count.min(2);
+        let frames = dibl_ecs::scene::Scene::load(&scene).unwrap().frame_count;
+        if frames > 2000 {
+            // The long scene's preprocess (every frame sampled and clustered) takes minutes
+            // three times over; its windowed clustering is checked on 1 and 2 threads in
+            // `windows`, and its play by `cargo bench --bench scaling`.
+            continue;
+        }
+        let frames = frames.min(2);
         let mut outputs = Vec::new();
         for (k, threads) in ["1", "2", "2"].iter().enumerate() {
             let out = dir.join(format!("{name}-{k}"));

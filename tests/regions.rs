@@ -413,12 +413,7 @@ fn region_samples_compose_with_every_clusterer() {
             let lights: Vec<(Light, Lifetime)> = world.query::<(&Light, &Lifetime)>().iter().map(|(l, t)| (*l, *t)).collect();
             assert!(!lights.is_empty(), "{name}: no lights");
             if clusterer.energy() == Energy::PerFrame && !clusterer.lights_persist() {
-                let maps: Vec<EnvMap> = {
-                    let mut f: Vec<(u32, EnvMap)> =
-                        world.query::<&dibl_ecs::components::EnvFrame>().iter().map(|f| (f.index, (*f.map).clone())).collect();
-                    f.sort_by_key(|f| f.0);
-                    f.into_iter().map(|f| f.1).collect()
-                };
+                let maps: Vec<EnvMap> = (0..res.frame_count).map(|t| res.vem.load(t).expect("frame").0).collect();
                 assert_eq!(maps.len(), 4, "{name}: the frames' maps");
                 for (t, map) in maps.iter().enumerate() {
                     let sum: DVec3 = lights.iter().filter(|l| l.1.contains(t as u32)).map(|l| l.0.radiance.as_dvec3()).sum();

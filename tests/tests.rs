@@ -24,3 +24,4 @@ mod shading;
 mod snippets;
 mod stability;
 mod view;
+mod windows;

@@ -92,7 +92,9 @@ impl Estimate {
                 field: "camera.width/height",
             });
         }
-        let held = if sampled { scene.frame_count as u64 } else { rendered };
+        // Frames are made on demand (`Vem`): sampling and the Voronoi passes hold one per
+        // thread, the per-frame stage one (plus the one being made).
+        let held = (rayon::current_num_threads() as u64).max(2).min(scene.frame_count as u64);
         if scene.run.scoring != Scoring::None {
             let f = scene.frame_count as u64;
             terms.push(Term {
@@ -127,7 +129,7 @@ impl Estimate {
         }
         if let Some((texels, source)) = texels(&scene.environment, &scene.assets) {
             terms.push(Term {
-                what: format!("VEM frames held ({held} of {texels} texels{source})"),
+                what: format!("VEM frames held at once ({held} of {texels} texels{source}, made on demand)"),
                 bytes: held * texels * size_of::<Vec3>() as u64,
                 field: "environment",
             });

@@ -24,6 +24,7 @@ pub mod io;
 pub mod rotate;
 pub mod sky;
 pub mod source;
+pub mod stream;
 
 use glam::{DVec3, Vec2, Vec3};
 use serde::{Deserialize, Serialize};
@@ -31,6 +32,7 @@ use std::f64::consts::PI;
 
 pub use bilinear::PiecewiseBilinear2D;
 pub use distribution::{Distribution2D, EnvSample, PiecewiseConstant2D};
+pub use stream::Vem;
 
 /// How a lat-long map's texels become radiance between texel centres (the scene file's
 /// `interpolation` of every environment source).

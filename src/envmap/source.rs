@@ -10,7 +10,6 @@ use crate::color::luminance_f64;
 use crate::scene::{Assets, EnvironmentConfig, InputConfig, InvalidTexels};
 use crate::{Error, Result};
 use glam::Vec3;
-use rayon::prelude::*;
 
 /// The file name of frame number `n` in a `#`-pattern: the first run of `#` becomes `n`
 /// zero-padded to the run's length (`sky_####.exr`, 7 → `sky_0007.exr`); a pattern without
@@ -100,7 +99,13 @@ pub type Loaded = (EnvMap, u64);
 /// interpolation. Files are checked for negative, NaN and infinite texels under `input`'s
 /// policy, and refused past `input.max_texels`.
 pub fn load_frame(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets, t: u32) -> Result<Loaded> {
-    let (mut map, changed) = load_unturned(cfg, input, assets, t)?;
+    let (map, changed) = load_unturned(cfg, input, assets, t)?;
+    Ok((finish_frame(cfg, assets, t, map)?, changed))
+}
+
+/// Frame `t` made of its source's unturned map: the source's interpolation, its turn, its
+/// lamps (the part of [`load_frame`] after reading).
+pub(crate) fn finish_frame(cfg: &EnvironmentConfig, assets: &Assets, t: u32, mut map: EnvMap) -> Result<EnvMap> {
     map.interpolation = cfg.interpolation();
     let shift = frame_shift(cfg, t, map.width);
     // No resample at all without a turn: the texels stay bit-identical.
@@ -121,7 +126,7 @@ pub fn load_frame(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets,
             ),
         ));
     }
-    Ok((map, changed))
+    Ok(map)
 }
 
 /// The turn of frame `t` about +Y as a shift in texel columns of a map `width` wide (see
@@ -137,7 +142,7 @@ pub fn frame_shift(cfg: &EnvironmentConfig, t: u32, width: usize) -> f64 {
 }
 
 /// Frame `t` as the source makes it, before any turn.
-fn load_unturned(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets, t: u32) -> Result<Loaded> {
+pub(crate) fn load_unturned(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets, t: u32) -> Result<Loaded> {
     match cfg {
         EnvironmentConfig::Sequence { pattern, start, .. } => read_checked(assets, &pattern_path(pattern, start + t), input),
         EnvironmentConfig::Static { path, .. } | EnvironmentConfig::Rotating { path, .. } => read_checked(assets, path, input),
@@ -158,26 +163,6 @@ fn load_unturned(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets, 
             Ok((EnvMap::constant(*width as usize, *height as usize, Vec3::from(*radiance)), 0))
         }
     }
-}
-
-/// Load the frames `range` (in parallel; the result is in frame order). All frames must
-/// have the size of the first.
-pub fn load_frames(cfg: &EnvironmentConfig, input: &InputConfig, assets: &Assets, range: std::ops::Range<u32>) -> Result<Vec<Loaded>> {
-    let first = range.start;
-    let loaded: Vec<Loaded> = range.into_par_iter().map(|t| load_frame(cfg, input, assets, t)).collect::<Result<_>>()?;
-    let frames: Vec<&EnvMap> = loaded.iter().map(|l| &l.0).collect();
-    if let Some((k, f)) = frames.iter().enumerate().find(|(_, f)| (f.width, f.height) != (frames[0].width, frames[0].height)) {
-        let t = first as usize + k;
-        let name = match cfg {
-            EnvironmentConfig::Sequence { pattern, start, .. } => assets.display_path(&pattern_path(pattern, start + t as u32)),
-            _ => assets.display_path("environment"),
-        };
-        return Err(Error::image(
-            name,
-            format!("frame {t} is {}×{} but frame {first} is {}×{}", f.width, f.height, frames[0].width, frames[0].height),
-        ));
-    }
-    Ok(loaded)
 }
 
 fn read_checked(assets: &Assets, rel: &str, input: &InputConfig) -> Result<Loaded> {

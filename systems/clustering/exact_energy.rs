@@ -69,32 +69,44 @@ impl CellEnergy {
     }
 }
 
+/// The maps of frames `0..count`, each made on demand by `load(t)` and dropped once used
+/// (so a pass over a long sequence holds one map per thread).
+#[derive(Clone, Copy)]
+pub struct FrameMaps<'a> {
+    /// Number of frames.
+    pub count: u32,
+    /// Frame `t`'s map.
+    pub load: &'a (dyn Fn(u32) -> crate::Result<std::sync::Arc<EnvMap>> + Sync),
+}
+
 /// The Voronoi cell energies of every light in every frame of its life:
-/// `cells[l][t − start]`. `frames[t]` is frame `t`'s map. In every frame with at least one
-/// alive light the alive lights' powers add up to that frame's power (up to rounding).
-pub fn cell_energies(frames: &[&EnvMap], lights: &[LightPath]) -> Vec<Vec<CellEnergy>> {
-    let per_frame: Vec<Vec<(usize, CellEnergy)>> =
-        (0..frames.len()).into_par_iter().map(|t| frame_energies(frames[t], t as u32, lights)).collect();
+/// `cells[l][t − start]`. Frame `t`'s map is `frames.load(t)`. In every frame with at least
+/// one alive light the alive lights' powers add up to that frame's power (up to rounding).
+pub fn cell_energies(frames: FrameMaps, lights: &[LightPath]) -> crate::Result<Vec<Vec<CellEnergy>>> {
+    let per_frame: Vec<Vec<(usize, CellEnergy)>> = (0..frames.count)
+        .into_par_iter()
+        .map(|t| Ok(frame_energies(&*(frames.load)(t)?, t, lights)))
+        .collect::<crate::Result<_>>()?;
     let mut cells: Vec<Vec<CellEnergy>> = lights.iter().map(|l| vec![CellEnergy::default(); l.lifetime.frames() as usize]).collect();
     for (t, energies) in per_frame.into_iter().enumerate() {
         for (l, e) in energies {
             cells[l][t - lights[l].lifetime.start as usize] = e;
         }
     }
-    cells
+    Ok(cells)
 }
 
 /// The exact per-frame energy of every light (the power of its Voronoi cell in each frame
 /// of its life, see [`cell_energies`]).
-pub fn exact_tracks(frames: &[&EnvMap], lights: &[LightPath]) -> Vec<Vec<DVec3>> {
-    cell_energies(frames, lights).into_iter().map(|c| c.into_iter().map(|e| e.power).collect()).collect()
+pub fn exact_tracks(frames: FrameMaps, lights: &[LightPath]) -> crate::Result<Vec<Vec<DVec3>>> {
+    Ok(cell_energies(frames, lights)?.into_iter().map(|c| c.into_iter().map(|e| e.power).collect()).collect())
 }
 
 /// Moment lights (see the module doc): for every light, its one direction over its life and
 /// its per-frame power, `(direction, track)`. A light whose summed moment vanishes keeps
 /// its own direction.
-pub fn moment_lights(frames: &[&EnvMap], lights: &[LightPath]) -> Vec<(Vec3, Vec<DVec3>)> {
-    let first = cell_energies(frames, lights);
+pub fn moment_lights(frames: FrameMaps, lights: &[LightPath]) -> crate::Result<Vec<(Vec3, Vec<DVec3>)>> {
+    let first = cell_energies(frames, lights)?;
     let dirs: Vec<Vec3> = lights
         .iter()
         .zip(&first)
@@ -109,14 +121,15 @@ pub fn moment_lights(frames: &[&EnvMap], lights: &[LightPath]) -> Vec<(Vec3, Vec
         .collect();
     let moved: Vec<LightPath> =
         lights.iter().zip(&dirs).map(|(l, &d)| LightPath { lifetime: l.lifetime, dirs: vec![d; l.lifetime.frames() as usize] }).collect();
-    let cells = cell_energies(frames, &moved);
-    dirs.into_iter()
+    let cells = cell_energies(frames, &moved)?;
+    Ok(dirs
+        .into_iter()
         .zip(cells)
         .map(|(d, cells)| {
             let track = cells.iter().map(|e| e.along(d.as_dvec3())).collect();
             (d, track)
         })
-        .collect()
+        .collect())
 }
 
 /// The cell energies of the lights alive in frame `t`: `(light index, energy)`, in index
@@ -196,13 +209,25 @@ mod tests {
         LightPath { lifetime: Lifetime { start, end }, dirs: vec![d.normalize(); (end - start + 1) as usize] }
     }
 
+
+    /// The slice's maps as the frames of a pass.
+    fn tracks_of(frames: &[&EnvMap], lights: &[LightPath]) -> Vec<Vec<DVec3>> {
+        let load = |t: u32| Ok(std::sync::Arc::new(frames[t as usize].clone()));
+        exact_tracks(FrameMaps { count: frames.len() as u32, load: &load }, lights).unwrap()
+    }
+
+    fn moments_of(frames: &[&EnvMap], lights: &[LightPath]) -> Vec<(Vec3, Vec<DVec3>)> {
+        let load = |t: u32| Ok(std::sync::Arc::new(frames[t as usize].clone()));
+        moment_lights(FrameMaps { count: frames.len() as u32, load: &load }, lights).unwrap()
+    }
+
     #[test]
     fn alive_lights_carry_exactly_each_frames_power() {
         for interpolation in [Interpolation::Nearest, Interpolation::Bilinear] {
             let frames = [map(16, 8, interpolation), map(16, 8, interpolation)];
             let refs: Vec<&EnvMap> = frames.iter().collect();
             let lights = [path(0, 1, Vec3::Y), path(0, 0, Vec3::X), path(1, 1, -Vec3::Z), path(0, 1, Vec3::new(-1.0, -1.0, 0.3))];
-            let tracks = exact_tracks(&refs, &lights);
+            let tracks = tracks_of(&refs, &lights);
             for t in 0..2u32 {
                 let sum: DVec3 = (0..lights.len())
                     .filter(|&l| lights[l].lifetime.contains(t))
@@ -220,7 +245,7 @@ mod tests {
         let (w, h) = (8, 6);
         let texels = (0..w * h).map(|k| if k / w < h / 2 { Vec3::splat(3.0) } else { Vec3::ONE }).collect();
         let m = EnvMap::new(w, h, texels);
-        let tracks = exact_tracks(&[&m], &[path(0, 0, Vec3::Y), path(0, 0, -Vec3::Y)]);
+        let tracks = tracks_of(&[&m], &[path(0, 0, Vec3::Y), path(0, 0, -Vec3::Y)]);
         let hemisphere = 2.0 * std::f64::consts::PI;
         assert!((tracks[0][0].x - 3.0 * hemisphere).abs() < 1e-9 && (tracks[1][0].x - hemisphere).abs() < 1e-9, "{tracks:?}");
     }
@@ -234,7 +259,7 @@ mod tests {
         let texels = (0..w * h).map(|k| if k / w < 6 { Vec3::new(2.0, 1.0, 0.5) } else { Vec3::ZERO }).collect();
         let m = EnvMap::new(w, h, texels);
         let light = path(0, 0, Vec3::new(0.3, 1.0, 0.0));
-        let lights = moment_lights(&[&m], std::slice::from_ref(&light));
+        let lights = moments_of(&[&m], std::slice::from_ref(&light));
         let (d, track) = &lights[0];
         assert!(d.y > 0.999_999, "moment direction {d}");
         let cells = m.cells();
@@ -261,7 +286,7 @@ mod tests {
         }];
         let refs: Vec<&EnvMap> = frames.iter().collect();
         let lights = [path(0, 1, Vec3::new(0.2, 1.0, 0.1)), path(0, 0, Vec3::new(1.0, -0.2, 0.3)), path(0, 1, Vec3::new(-0.6, -0.4, -1.0))];
-        let made = moment_lights(&refs, &lights);
+        let made = moments_of(&refs, &lights);
         for t in 0..2u32 {
             let alive: Vec<usize> = (0..lights.len()).filter(|&l| lights[l].lifetime.contains(t)).collect();
             let m = &frames[t as usize];
@@ -305,7 +330,7 @@ mod tests {
         texels[16] = red; // top row, near the zenith
         texels[9 * w + 40] = blue;
         let m = EnvMap::new(w, h, texels);
-        let made = moment_lights(&[&m], &[path(0, 0, Vec3::Y)]);
+        let made = moments_of(&[&m], &[path(0, 0, Vec3::Y)]);
         let (d, track) = &made[0];
         let cells = m.cells();
         let at = |i: usize, j: usize| cells.center(i, j).as_dvec3();

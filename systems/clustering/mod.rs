@@ -175,6 +175,12 @@ impl ClustererConfig {
         let total = frames as u64 * samples_per_frame as u64;
         match self {
             ClustererConfig::PerFrame | ClustererConfig::Coherent(_) => None,
+            ClustererConfig::KMeans(KMeans { window: Some(w), k, max_iterations, .. }) => {
+                // Per window: its samples × its k.
+                let len = w.frames.min(frames);
+                let n = len as u64 * samples_per_frame as u64;
+                Some((n * (kmeans::Window::clusters(*k, len, frames) as u64).min(n), *max_iterations))
+            }
             ClustererConfig::KMeans(p) => Some((total * (p.k as u64).min(total), p.max_iterations)),
             ClustererConfig::FrameKMeans(p) => {
                 Some((total * (p.k as u64).min(samples_per_frame as u64), KMeans::paper(p.k).max_iterations))
@@ -238,6 +244,10 @@ impl ClustererConfig {
                     accelerate: false,
                     ..KMeans::paper(24)
                 }),
+            ),
+            (
+                "kmeans-window",
+                ClustererConfig::KMeans(KMeans { window: Some(kmeans::Window { frames: 2, overlap: 1 }), ..KMeans::paper(24) }),
             ),
             ("frame-kmeans", ClustererConfig::FrameKMeans(FrameKMeans { k: 32 })),
             ("coherent-causal", ClustererConfig::Coherent(Coherent { before: 2, after: 0 })),

@@ -225,7 +225,12 @@ impl System for LoadLights {
                 d
             }
         };
-        for l in file.lights {
+        // A shard spawns only the lights alive in its frames (all of them are checked above).
+        let frames = res.frames.clone();
+        let alive = |l: &LightRecord| l.start < frames.end && l.end >= frames.start;
+        let spawned = file.lights.iter().filter(|l| alive(l)).count();
+        res.reports.entry("load_lights".into()).or_insert_with(|| serde_json::json!({}))["lights_spawned"] = spawned.into();
+        for l in file.lights.into_iter().filter(alive) {
             let light = Light { id: l.id, dir: unit(l.dir), radiance: Vec3::from(l.radiance), members: l.members };
             let mut entity = hecs::EntityBuilder::new();
             entity.add(light).add(Lifetime { start: l.start, end: l.end });

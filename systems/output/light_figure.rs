@@ -11,7 +11,7 @@
 //! so the sky stays visible beside a sun 10⁵ times brighter.
 
 use crate::color::{luminance, to_srgb8, ToneMap};
-use crate::components::{EnvFrame, Lifetime, Light};
+use crate::components::{Lifetime, Light};
 use crate::envmap::{dir_to_uv, EnvMap};
 use crate::figure;
 use crate::io::write_atomic;
@@ -44,9 +44,8 @@ impl System for WriteLightFigure {
         let (a, b) = (res.frames.start, res.frames.end);
         let n = FIGURE_FRAMES.min(b - a);
         let first = (a + (b - a) / 2).saturating_sub(n / 2).max(a).min(b - n);
-        let mut maps: Vec<(u32, Arc<EnvMap>)> =
-            world.query::<&EnvFrame>().iter().filter(|f| (first..first + n).contains(&f.index)).map(|f| (f.index, f.map.clone())).collect();
-        maps.sort_by_key(|m| m.0);
+        // The figure's few frames, made again (no frame is held past its use).
+        let maps: Vec<(u32, Arc<EnvMap>)> = (first..first + n).map(|t| Ok((t, Arc::new(res.vem.load(t)?.0)))).collect::<Result<_>>()?;
         let lights: Vec<(Light, Lifetime)> = world.query::<(&Light, &Lifetime)>().iter().map(|(l, t)| (*l, *t)).collect();
         let Some((_, m0)) = maps.first() else { return Ok(()) };
         let path = res.run_file("lights", "png");

@@ -53,7 +53,7 @@ pub use variance_min::{variance_min_regions, SampleVarianceMin};
 pub use xi::{xi_points, XiPattern};
 
 use crate::color::luminance;
-use crate::components::{EnvFrame, Sample};
+use crate::components::Sample;
 use crate::envmap::{CellGrid, Distribution2D, EnvMap};
 use crate::resources::Resources;
 use crate::scene::validate::{count, Invalid};
@@ -61,7 +61,6 @@ use crate::schedule::System;
 use hecs::World;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
 
 /// Which sampler runs, with its parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -265,40 +264,43 @@ impl SamplerConfig {
 }
 
 /// Draw every frame's samples with `draw(map, t) → (frame is black, samples)`, frames in
-/// parallel, and spawn them in frame order; files `{samples, black_frames}` as the report
-/// of `system`. The shared body of every sampler's `run`.
+/// parallel, each frame made from `res.vem`, drawn from and dropped (at most one frame per
+/// thread is held), and spawn them in frame order; files `{samples, black_frames,
+/// texels_sanitized}` as the report of `system`. The shared body of every sampler's `run`.
 pub(crate) fn sample_frames(
     world: &mut World,
     res: &mut Resources,
     system: &'static str,
     draw: impl Fn(&EnvMap, u32) -> (bool, Vec<Sample>) + Sync,
 ) -> crate::Result<()> {
-    let mut frames: Vec<(u32, Arc<EnvMap>)> = world.query::<&EnvFrame>().iter().map(|f| (f.index, f.map.clone())).collect();
-    frames.sort_by_key(|f| f.0);
     let done = std::sync::atomic::AtomicU32::new(0);
-    let total = frames.len();
+    let total = res.frame_count;
     let progress = res.progress.clone();
-    let drawn: Vec<(bool, Vec<Sample>)> = frames
-        .par_iter()
-        .map(|(t, map)| {
-            let out = draw(map, *t);
+    let vem = res.vem.clone();
+    let drawn: Vec<(bool, Vec<Sample>, u64)> = (0..total)
+        .into_par_iter()
+        .map(|t| {
+            let (map, sanitized) = vem.load(t)?;
+            let out = draw(&map, t);
             let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             if let Some(p) = &progress {
                 p(&format!("{system}: frame {k} of {total}"));
             }
-            out
+            Ok((out.0, out.1, sanitized))
         })
-        .collect();
+        .collect::<crate::Result<_>>()?;
     // hecs's storage grows without a fallible path: check the samples' bytes can be had
     // (twice, for the storage's growth by doubling) before spawning them.
     let count: usize = drawn.iter().map(|d| d.1.len()).sum();
     crate::budget::ensure_available(2 * (count * std::mem::size_of::<Sample>()) as u64, "the samples")?;
-    let mut black = 0u32;
-    for (is_black, samples) in drawn {
+    let (mut black, mut sanitized) = (0u32, 0u64);
+    for (is_black, samples, changed) in drawn {
         black += is_black as u32;
+        sanitized += changed;
         res.stats.samples += samples.len() as u64;
         world.spawn_batch(samples.into_iter().map(|s| (s,)));
     }
-    res.reports.insert(system.into(), serde_json::json!({ "samples": res.stats.samples, "black_frames": black }));
+    res.reports
+        .insert(system.into(), serde_json::json!({ "samples": res.stats.samples, "black_frames": black, "texels_sanitized": sanitized }));
     Ok(())
 }

@@ -24,7 +24,6 @@ pub use reference::{render_reference, PixelPoints, Reference, ReferenceImage, Re
 pub use tiles::{shade_frame, shade_frame_with, ShadeTiles, Tiles};
 pub use visibility::CacheVisibility;
 
-use crate::components::EnvFrame;
 use crate::envmap::EnvMap;
 use crate::scene::validate::{count, Invalid};
 use crate::schedule::System;
@@ -32,14 +31,13 @@ use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
-/// The environment of frame `t`, or an error naming the `system` that needed it.
-fn frame_env(world: &hecs::World, t: u32, system: &'static str) -> Result<Arc<EnvMap>> {
-    world
-        .query::<&EnvFrame>()
-        .iter()
-        .find(|f| f.index == t)
-        .map(|f| f.map.clone())
-        .ok_or_else(|| Error::System { system, message: format!("no environment frame {t}") })
+/// The environment of frame `t`, made on demand (`res.vem`), or an error naming the
+/// `system` that needed it.
+fn frame_env(res: &crate::resources::Resources, t: u32, system: &'static str) -> Result<Arc<EnvMap>> {
+    if t >= res.frame_count {
+        return Err(Error::System { system, message: format!("no environment frame {t}") });
+    }
+    res.vem.frame(t)
 }
 
 /// Serde default of the shaders' `true` flags.

@@ -20,7 +20,7 @@
 //!
 //! A surface sample gets `Lo = (1/M) Σ_k f · L(ω_k, t) · max(0, n·ω_k) · V(x, ω_k) / q(ω_k)`
 //! with `f = albedo/π` and, without MIS, `q = p(ω, t)`, the frame's solid-angle pdf (the
-//! lat-long convention, built here from the [`EnvFrame`](crate::components::EnvFrame), the
+//! lat-long convention, built here from the frame's map (`res.vem`), the
 //! same function of the map the sampler draws from). With MIS, half the samples draw from
 //! `p` and half from `cos θ/π`, and `q = (p + cos θ/π) / 2` (the balance heuristic with
 //! equal counts). A miss shows `L(d, t)`.
@@ -352,7 +352,7 @@ impl System for ShadeReference {
         params_of(&self.params)
     }
 
-    fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
+    fn run(&mut self, _world: &mut World, res: &mut Resources) -> Result<()> {
         let t = res.frame;
         let p = self.params;
         let (w, h) = (res.camera.width as usize, res.camera.height as usize);
@@ -367,7 +367,7 @@ impl System for ShadeReference {
                 .gbuffer
                 .as_ref()
                 .ok_or_else(|| Error::System { system: "shade_reference", message: "trace_primary did not run".into() })?;
-            let env = super::frame_env(world, t, "shade_reference")?;
+            let env = super::frame_env(res, t, "shade_reference")?;
             let t0 = std::time::Instant::now();
             let dist = Distribution2D::new(&env);
             let img = render_reference(gbuffer, &env, &dist, res.accel.as_ref(), &p, t)?;

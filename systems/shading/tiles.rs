@@ -75,9 +75,9 @@ impl System for ShadeTiles {
         params_of(&self.params)
     }
 
-    fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
+    fn run(&mut self, _world: &mut World, res: &mut Resources) -> Result<()> {
         let t = res.frame;
-        let env = super::frame_env(world, t, "shade_tiles")?;
+        let env = super::frame_env(res, t, "shade_tiles")?;
         let gbuffer =
             res.gbuffer.as_ref().ok_or_else(|| Error::System { system: "shade_tiles", message: "trace_primary did not run".into() })?;
         let Tiles { tile_size, shadows } = self.params;

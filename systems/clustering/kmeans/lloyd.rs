@@ -308,13 +308,31 @@ pub(super) fn begin(points: &[Point], cfg: &KMeans, seed: u64) -> std::result::R
 /// [`kmeans`], calling `progress(iteration, points that changed cluster)` after every
 /// assignment step (for a long run's progress line).
 pub fn kmeans_with_progress(points: &[Point], cfg: &KMeans, seed: u64, progress: &(dyn Fn(u32, u64) + Sync)) -> KMeansResult {
+    kmeans_carried(points, cfg, seed, &[], progress)
+}
+
+/// [`kmeans_with_progress`] whose first centres are `carried` (clusters carried over from
+/// another clustering, e.g. the previous window's), at most `k − 1` of them; the other
+/// centres are chosen by `cfg.init` among the points as usual, so with nothing carried this
+/// is [`kmeans_with_progress`] exactly. Cluster `j < carried.len()` starts at `carried[j]`.
+pub fn kmeans_carried(
+    points: &[Point],
+    cfg: &KMeans,
+    seed: u64,
+    carried: &[Point],
+    progress: &(dyn Fn(u32, u64) + Sync),
+) -> KMeansResult {
     let metric = &cfg.metric();
     let (n, k) = (points.len(), cfg.k.max(1) as usize);
-    let (mut result, seeds) = match begin(points, cfg, seed) {
+    let carried = &carried[..carried.len().min(k - 1)];
+    let fresh = KMeans { k: (k - carried.len()) as u32, ..*cfg };
+    // `k ≥ n` is trivial whatever is carried: every point its own cluster.
+    let start = if carried.is_empty() || k >= n { begin(points, cfg, seed) } else { begin(points, &fresh, seed) };
+    let (mut result, seeds) = match start {
         Ok(started) => started,
         Err(trivial) => return trivial,
     };
-    let mut centroids: Vec<Point> = seeds.iter().map(|&i| points[i]).collect();
+    let mut centroids: Vec<Point> = carried.iter().copied().chain(seeds.iter().map(|&i| points[i])).collect();
     let mut slots = vec![Slot::UNSET; n];
     let mut previous = vec![NONE; n];
     let mut detector = CycleDetector::new();

@@ -57,12 +57,15 @@ mod init;
 mod lloyd;
 mod metric;
 pub mod track;
+pub mod window;
 
 pub use lloyd::{fingerprint, kmeans, kmeans_with_progress, CycleDetector, KMeansResult, StopReason, DEGENERATE_MEAN, MARGIN};
 pub use metric::{angle_term, points, LuminanceNorm, Metric, Point, Terms};
 pub use track::Track;
+pub use window::{cluster_windows, Window, WindowStats};
 
-use crate::components::{Cluster, ClusterId, DirectionTrack, EnvFrame, Lifetime, Light, RadianceTrack, Sample};
+use super::exact_energy::FrameMaps;
+use crate::components::{Cluster, ClusterId, DirectionTrack, Lifetime, Light, RadianceTrack, Sample};
 use crate::resources::Resources;
 use crate::scene::validate::{count, non_negative, Invalid};
 use crate::schedule::{params_with_seed, Role, System};
@@ -113,6 +116,10 @@ pub struct KMeans {
     /// within `retrace_degrees` (see [`track`]); `None` = one fixed direction per light.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub track: Option<Track>,
+    /// Windowed clustering ([`window`]): overlapping windows of `frames` frames sharing
+    /// `overlap`, clusters carried across; `None` = one clustering of the whole sequence.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<Window>,
 }
 
 impl KMeans {
@@ -132,6 +139,7 @@ impl KMeans {
             radiance: RadianceMode::SpanAverage,
             accelerate: default_accelerate(),
             track: None,
+            window: None,
         }
     }
 
@@ -152,6 +160,12 @@ impl KMeans {
         count(&format!("{field}.max_iterations"), self.max_iterations as u64, 1, 1_000_000)?;
         if self.track.is_some() && self.radiance == RadianceMode::Moment {
             return Err((format!("{field}.track"), "`radiance: Moment` gives each light one direction; it cannot follow a track".into()));
+        }
+        if self.track.is_some() && self.window.is_some() {
+            return Err((format!("{field}.window"), "windowed clustering does not make tracked lights; leave out `track` or `window`".into()));
+        }
+        if let Some(w) = &self.window {
+            w.validate(&format!("{field}.window"))?;
         }
         self.track.as_ref().map_or(Ok(()), |t| t.validate(&format!("{field}.track")))
     }
@@ -247,6 +261,8 @@ pub struct ClusteringOutput {
     pub clusters: Vec<Cluster>,
     /// One per cluster, by id.
     pub lights: Vec<MadeLight>,
+    /// What each window did, with `window` (empty for one clustering of the sequence).
+    pub windows: Vec<WindowStats>,
 }
 
 /// Cluster `samples` (any order; they are sorted by id first) into lights, the initial
@@ -265,6 +281,11 @@ pub fn cluster_samples_with_progress(
     seed: u64,
     progress: &(dyn Fn(u32, u64) + Sync),
 ) -> Result<ClusteringOutput> {
+    if let Some(w) = params.window {
+        let (mut out, windows) = cluster_windows(samples, frame_count, params, w, seed, progress)?;
+        out.windows = windows;
+        return Ok(out);
+    }
     let mut order: Vec<usize> = (0..samples.len()).collect();
     order.sort_by_key(|&i| samples[i].id);
     let sorted: Vec<Sample> = order.iter().map(|&i| samples[i]).collect();
@@ -290,9 +311,31 @@ pub fn cluster_samples_with_progress(
         }
         sorted_ids.push(dense[c as usize]);
     }
-    let m = source.len();
+    let centroids: Vec<Point> = source.iter().map(|&c| result.centroids[c]).collect();
+    let (clusters, lights) = build_lights(&sorted, &sorted_ids, &centroids, &norm, frames, params, Some((&pts, &frame_of)));
+    let mut ids = vec![0u32; samples.len()];
+    for (&i, &id) in order.iter().zip(&sorted_ids) {
+        ids[i] = id;
+    }
+    Ok(ClusteringOutput { result, norm, frames, ids, clusters, lights, windows: Vec::new() })
+}
+
+/// The clusters and lights of an assignment: `sorted` the samples in id order, `sorted_ids`
+/// the dense cluster id of each (`0..m`, numbered in order of first member), `centroids`
+/// the centroid of each dense cluster in the coordinates of `norm` and `frames`; `follow`
+/// the points and frames a direction track follows (with `params.track`).
+pub(crate) fn build_lights(
+    sorted: &[Sample],
+    sorted_ids: &[u32],
+    centroids: &[Point],
+    norm: &LuminanceNorm,
+    frames: u32,
+    params: &KMeans,
+    follow: Option<(&[Point], &[u32])>,
+) -> (Vec<Cluster>, Vec<MadeLight>) {
+    let m = centroids.len();
     let (mut sum, mut start, mut end, mut count) = (vec![DVec3::ZERO; m], vec![u32::MAX; m], vec![0u32; m], vec![0u32; m]);
-    for (s, &id) in sorted.iter().zip(&sorted_ids) {
+    for (s, &id) in sorted.iter().zip(sorted_ids) {
         let id = id as usize;
         sum[id] += s.weight.as_dvec3();
         start[id] = start[id].min(s.frame);
@@ -302,19 +345,19 @@ pub fn cluster_samples_with_progress(
     let mut tracks: Option<Vec<Vec<DVec3>>> =
         (params.radiance == RadianceMode::PerFrame).then(|| (0..m).map(|j| vec![DVec3::ZERO; (end[j] - start[j] + 1) as usize]).collect());
     if let Some(tracks) = tracks.as_mut() {
-        for (s, &id) in sorted.iter().zip(&sorted_ids) {
+        for (s, &id) in sorted.iter().zip(sorted_ids) {
             let id = id as usize;
             tracks[id][(s.frame - start[id]) as usize] += s.weight.as_dvec3();
         }
     }
-    let dirs: Option<Vec<Vec<Vec3>>> = params.track.map(|tr| {
-        let followed = track::follow(&pts, &frame_of, &sorted_ids, &start, &end);
+    let dirs: Option<Vec<Vec<Vec3>>> = params.track.zip(follow).map(|(tr, (pts, frame_of))| {
+        let followed = track::follow(pts, frame_of, sorted_ids, &start, &end);
         followed.iter().map(|f| track::quantise(f, tr.tolerance())).collect()
     });
     let mut clusters = Vec::with_capacity(m);
     let mut lights = Vec::with_capacity(m);
     for j in 0..m {
-        let c = &result.centroids[source[j]];
+        let c = &centroids[j];
         let dir = c.dir.as_vec3().normalize();
         let lifetime = Lifetime { start: start[j], end: end[j] };
         clusters.push(Cluster {
@@ -331,11 +374,7 @@ pub fn cluster_samples_with_progress(
             dirs: dirs.as_ref().map(|d| DirectionTrack(d[j].clone())),
         });
     }
-    let mut ids = vec![0u32; samples.len()];
-    for (&i, &id) in order.iter().zip(&sorted_ids) {
-        ids[i] = id;
-    }
-    Ok(ClusteringOutput { result, norm, frames, ids, clusters, lights })
+    (clusters, lights)
 }
 
 /// The report `cluster_kmeans` files under `res.reports["cluster_kmeans"]`: the
@@ -360,7 +399,11 @@ pub fn report(out: &ClusteringOutput, params: &KMeans, seed: u64, seconds: f64) 
         "distance_sum": r.distance_sum,
         "mean_distance": if n > 0 { r.distance_sum / n as f64 } else { 0.0 },
         "distance_evals": r.distance_evals,
-        "brute_force_evals": r.iterations as u64 * n * r.centroids.len() as u64,
+        "brute_force_evals": if out.windows.is_empty() {
+            r.iterations as u64 * n * r.centroids.len() as u64
+        } else {
+            out.windows.iter().map(|w| w.brute_force_evals).sum()
+        },
         "bound_evals": r.bound_evals,
         "init_evals": r.init_evals,
         "reseed_evals": r.reseed_evals,
@@ -372,6 +415,15 @@ pub fn report(out: &ClusteringOutput, params: &KMeans, seed: u64, seconds: f64) 
     });
     if let (Some(m), serde_json::Value::Object(results)) = (report.as_object_mut(), results) {
         m.extend(results);
+        if !out.windows.is_empty() {
+            // How each window stopped: the cap must not be the normal way out.
+            let stops = |s: &str| out.windows.iter().filter(|w| w.stop == s).count();
+            m.insert("windows".into(), out.windows.len().into());
+            m.insert("windows_converged".into(), stops("converged").into());
+            m.insert("windows_cycle".into(), stops("cycle").into());
+            m.insert("windows_capped".into(), stops("max_iterations").into());
+            m.insert("window_stats".into(), serde_json::to_value(&out.windows).unwrap_or_default());
+        }
         if params.track.is_some() {
             // Frames in which a tracked light changes direction (each re-traces its shadows).
             let changes: usize =
@@ -419,6 +471,8 @@ impl System for ClusterKMeans {
                 p(&format!("k-means iteration {it}: {moved} of {n} samples moved"));
             }
         })?;
+        // The samples' copy is not needed past here: a long sequence's is hundreds of MB.
+        drop(samples);
         for (&e, &id) in entities.iter().zip(&out.ids) {
             world.insert_one(e, ClusterId(id)).map_err(|err| Error::System { system: "cluster_kmeans", message: err.to_string() })?;
         }
@@ -427,11 +481,10 @@ impl System for ClusterKMeans {
         let mut exact_seconds = None;
         if matches!(self.params.radiance, RadianceMode::Exact | RadianceMode::Moment) {
             let t1 = Instant::now();
-            let mut frames: Vec<(u32, std::sync::Arc<crate::envmap::EnvMap>)> =
-                world.query::<&EnvFrame>().iter().map(|f| (f.index, f.map.clone())).collect();
-            frames.sort_unstable_by_key(|f| f.0);
-            let maps: Vec<&crate::envmap::EnvMap> = frames.iter().map(|f| f.1.as_ref()).collect();
-            exact_radiance(&mut lights, &maps, self.params.radiance == RadianceMode::Moment)?;
+            let vem = res.vem.clone();
+            let load = move |t: u32| vem.load(t).map(|l| std::sync::Arc::new(l.0));
+            let maps = FrameMaps { count: res.frame_count, load: &load };
+            exact_radiance(&mut lights, maps, self.params.radiance == RadianceMode::Moment)?;
             exact_seconds = Some(t1.elapsed().as_secs_f64());
         }
         spawn_lights(world, &lights);
@@ -455,13 +508,13 @@ fn set_track(l: &mut MadeLight, track: &[DVec3]) {
 /// Replace every light's radiance by its exact per-frame energy
 /// ([`exact_energy`](super::exact_energy)): a radiance track, and `Light::radiance` the mean
 /// of it; with `moment`, moment lights instead, each turned once to its cells' moment.
-/// `frames[t]` is frame `t`'s map; every lifetime must lie inside them.
-pub fn exact_radiance(lights: &mut [MadeLight], frames: &[&crate::envmap::EnvMap], moment: bool) -> Result<()> {
+/// `frames` makes frame `t`'s map; every lifetime must lie inside them.
+pub fn exact_radiance(lights: &mut [MadeLight], frames: FrameMaps, moment: bool) -> Result<()> {
     use super::exact_energy::{exact_tracks, moment_lights, LightPath};
-    if let Some(l) = lights.iter().find(|l| l.lifetime.end as usize >= frames.len()) {
+    if let Some(l) = lights.iter().find(|l| l.lifetime.end >= frames.count) {
         return Err(Error::System {
             system: "cluster_kmeans",
-            message: format!("light {} lives to frame {} but only {} frames are loaded", l.light.id, l.lifetime.end, frames.len()),
+            message: format!("light {} lives to frame {} but the VEM has {} frames", l.light.id, l.lifetime.end, frames.count),
         });
     }
     let paths: Vec<LightPath> = lights
@@ -472,14 +525,14 @@ pub fn exact_radiance(lights: &mut [MadeLight], frames: &[&crate::envmap::EnvMap
         })
         .collect();
     if moment {
-        for (l, (dir, track)) in lights.iter_mut().zip(moment_lights(frames, &paths)) {
+        for (l, (dir, track)) in lights.iter_mut().zip(moment_lights(frames, &paths)?) {
             // One direction over the life: a direction track would shade from others.
             l.light.dir = dir;
             l.dirs = None;
             set_track(l, &track);
         }
     } else {
-        for (l, track) in lights.iter_mut().zip(exact_tracks(frames, &paths)) {
+        for (l, track) in lights.iter_mut().zip(exact_tracks(frames, &paths)?) {
             set_track(l, &track);
         }
     }
