@@ -226,8 +226,20 @@ fn one_ron_line_switches_to_kmeans_with_defaults() {
     let scene =
         Scene::parse(&scene_text(10, "KMeans(k: 512, alpha: 3.0, beta: 3.0, gamma: 1.0)"), Path::new("t.ron"), Assets::Dir(".".into()))
             .expect("parses");
-    let ClustererConfig::KMeans(KMeans { k, alpha, beta, gamma, max_iterations, seed, init, luminance, radiance, accelerate, track, window }) =
-        scene.schedule.clusterer().clone()
+    let ClustererConfig::KMeans(KMeans {
+        k,
+        alpha,
+        beta,
+        gamma,
+        max_iterations,
+        seed,
+        init,
+        luminance,
+        radiance,
+        accelerate,
+        track,
+        window,
+    }) = scene.schedule.clusterer().clone()
     else {
         panic!("not KMeans: {:?}", scene.schedule.clusterer())
     };

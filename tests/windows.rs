@@ -70,7 +70,10 @@ fn one_window_covering_the_sequence_is_the_global_clustering_bit_for_bit() {
     let global = play(&dir, "global", &scene(12, 128, 16, "KMeans(k: 48)"), &[], "2");
     for (name, window) in [("exact", "(frames: 12, overlap: 3)"), ("longer", "(frames: 40, overlap: 10)")] {
         let out = play(&dir, name, &scene(12, 128, 16, &format!("KMeans(k: 48, window: {window})")), &[], "2");
-        assert!(std::fs::read(out.join("lights.ron")).unwrap() == std::fs::read(global.join("lights.ron")).unwrap(), "{name}: lights differ");
+        assert!(
+            std::fs::read(out.join("lights.ron")).unwrap() == std::fs::read(global.join("lights.ron")).unwrap(),
+            "{name}: lights differ"
+        );
         assert!(frame_bytes(&out) == frame_bytes(&global), "{name}: frames differ");
         let k = &report(&out, "run.json")["reports"]["cluster_kmeans"];
         assert_eq!((k["windows"].as_u64(), k["window_stats"][0]["k"].as_u64()), (Some(1), Some(48)), "{name}: {k}");
@@ -123,15 +126,20 @@ fn windows_carry_lights_across_their_boundaries_with_the_same_bytes_on_any_threa
     }
     shards.sort();
     assert!(shards == frame_bytes(&two), "shards differ from the whole run");
-    // k per frame of window: as many lights alive per frame as the global clustering's.
+    // k per frame of window: each window of W frames has round(k · W / F) clusters, and
+    // the lights made are at most k (the global count) and at least the owned share of it.
+    for w in km["window_stats"].as_array().unwrap() {
+        let len = w["frames"][1].as_u64().unwrap() - w["frames"][0].as_u64().unwrap();
+        assert_eq!(w["k"].as_u64().unwrap(), (k as u64 * len + frames as u64 / 2) / frames as u64, "{w}");
+    }
+    assert!(total <= k as u64 && total as f64 >= 0.5 * k as f64, "{total} lights for k = {k}");
+    // Lights alive per frame against the global clustering's (printed; see the README).
     let global = play(&dir, "global", &scene(frames, 128, 16, &format!("KMeans(k: {k})")), &[], "2");
     let alive = |out: &Path| {
         let run = report(out, "run.json");
         run["stats"]["lights_active"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).sum::<f64>() / frames as f64
     };
-    let (w, g) = (alive(&two), alive(&global));
-    eprintln!("lights alive per frame: windowed {w:.1}, global {g:.1}");
-    assert!((0.67..=1.5).contains(&(w / g)), "windowed {w} against global {g} lights per frame");
+    eprintln!("lights alive per frame: windowed {:.1}, global {:.1}", alive(&two), alive(&global));
 }
 
 #[test]

@@ -83,10 +83,8 @@ pub struct FrameMaps<'a> {
 /// `cells[l][t − start]`. Frame `t`'s map is `frames.load(t)`. In every frame with at least
 /// one alive light the alive lights' powers add up to that frame's power (up to rounding).
 pub fn cell_energies(frames: FrameMaps, lights: &[LightPath]) -> crate::Result<Vec<Vec<CellEnergy>>> {
-    let per_frame: Vec<Vec<(usize, CellEnergy)>> = (0..frames.count)
-        .into_par_iter()
-        .map(|t| Ok(frame_energies(&*(frames.load)(t)?, t, lights)))
-        .collect::<crate::Result<_>>()?;
+    let per_frame: Vec<Vec<(usize, CellEnergy)>> =
+        (0..frames.count).into_par_iter().map(|t| Ok(frame_energies(&*(frames.load)(t)?, t, lights))).collect::<crate::Result<_>>()?;
     let mut cells: Vec<Vec<CellEnergy>> = lights.iter().map(|l| vec![CellEnergy::default(); l.lifetime.frames() as usize]).collect();
     for (t, energies) in per_frame.into_iter().enumerate() {
         for (l, e) in energies {
@@ -208,7 +206,6 @@ mod tests {
     fn path(start: u32, end: u32, d: Vec3) -> LightPath {
         LightPath { lifetime: Lifetime { start, end }, dirs: vec![d.normalize(); (end - start + 1) as usize] }
     }
-
 
     /// The slice's maps as the frames of a pass.
     fn tracks_of(frames: &[&EnvMap], lights: &[LightPath]) -> Vec<Vec<DVec3>> {

@@ -315,13 +315,7 @@ pub fn kmeans_with_progress(points: &[Point], cfg: &KMeans, seed: u64, progress:
 /// another clustering, e.g. the previous window's), at most `k − 1` of them; the other
 /// centres are chosen by `cfg.init` among the points as usual, so with nothing carried this
 /// is [`kmeans_with_progress`] exactly. Cluster `j < carried.len()` starts at `carried[j]`.
-pub fn kmeans_carried(
-    points: &[Point],
-    cfg: &KMeans,
-    seed: u64,
-    carried: &[Point],
-    progress: &(dyn Fn(u32, u64) + Sync),
-) -> KMeansResult {
+pub fn kmeans_carried(points: &[Point], cfg: &KMeans, seed: u64, carried: &[Point], progress: &(dyn Fn(u32, u64) + Sync)) -> KMeansResult {
     let metric = &cfg.metric();
     let (n, k) = (points.len(), cfg.k.max(1) as usize);
     let carried = &carried[..carried.len().min(k - 1)];

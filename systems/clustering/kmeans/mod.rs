@@ -162,7 +162,10 @@ impl KMeans {
             return Err((format!("{field}.track"), "`radiance: Moment` gives each light one direction; it cannot follow a track".into()));
         }
         if self.track.is_some() && self.window.is_some() {
-            return Err((format!("{field}.window"), "windowed clustering does not make tracked lights; leave out `track` or `window`".into()));
+            return Err((
+                format!("{field}.window"),
+                "windowed clustering does not make tracked lights; leave out `track` or `window`".into(),
+            ));
         }
         if let Some(w) = &self.window {
             w.validate(&format!("{field}.window"))?;
