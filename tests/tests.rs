@@ -25,3 +25,4 @@ mod shading;
 mod snippets;
 mod stability;
 mod view;
+mod windows;

@@ -31,8 +31,10 @@ pub const DEFAULT_MEMORY_FRACTION: f64 = 0.4;
 pub const CLUSTERING_BYTES_PER_SAMPLE: u64 = 160;
 
 /// The process itself once it has run (binary, thread pool, allocator arenas, I/O
-/// buffers): measured as the peak of the smallest bundled scene less its buffers.
-pub const RUNTIME_BYTES: u64 = 8 << 20;
+/// buffers): measured as the peak of the smallest bundled scene less its buffers
+/// (`compare-quick`: 16.4 MiB peak, 2.0 MiB of buffers, since frames are made on demand;
+/// the frames it held before had hidden part of this term).
+pub const RUNTIME_BYTES: u64 = 14 << 20;
 
 /// Peak bytes per triangle of the meshes and the BVH while it is built (obvhs's builder
 /// state, our decoded nodes and leaf packs, the mesh): measured on a 1 M-triangle sphere
@@ -107,7 +109,9 @@ impl Estimate {
                 field: "camera.width/height",
             });
         }
-        let held = if sampled { scene.frame_count as u64 } else { rendered };
+        // Frames are made on demand (`Vem`): sampling and the Voronoi passes hold one per
+        // thread, the per-frame stage one (plus the one being made).
+        let held = (rayon::current_num_threads() as u64).max(2).min(scene.frame_count as u64);
         if scene.run.scoring != Scoring::None {
             let f = scene.frame_count as u64;
             terms.push(Term {
@@ -142,7 +146,7 @@ impl Estimate {
         }
         if let Some((texels, source)) = texels(&scene.environment, &scene.assets) {
             terms.push(Term {
-                what: format!("VEM frames held ({held} of {texels} texels{source})"),
+                what: format!("VEM frames held at once ({held} of {texels} texels{source}, made on demand)"),
                 bytes: held * texels * size_of::<Vec3>() as u64,
                 field: "environment",
             });
