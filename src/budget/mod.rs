@@ -31,10 +31,10 @@ pub const DEFAULT_MEMORY_FRACTION: f64 = 0.4;
 pub const CLUSTERING_BYTES_PER_SAMPLE: u64 = 160;
 
 /// The process itself once it has run (binary, thread pool, allocator arenas, I/O
-/// buffers): measured as the peak of the smallest bundled scene less its buffers
-/// (`compare-quick`: 16.4 MiB peak, 2.0 MiB of buffers, since frames are made on demand;
-/// the frames it held before had hidden part of this term).
-pub const RUNTIME_BYTES: u64 = 14 << 20;
+/// buffers): the peak of a bundled scene less its counted buffers is 10 MiB on `studio`
+/// (one frame from a file) and 14 MiB on `compare-quick` (24 generated sky frames, whose
+/// transient per-frame work is not a term of its own); the middle of the two is taken.
+pub const RUNTIME_BYTES: u64 = 12 << 20;
 
 /// Peak bytes per triangle of the meshes and the BVH while it is built (obvhs's builder
 /// state, our decoded nodes and leaf packs, the mesh): measured on a 1 M-triangle sphere
