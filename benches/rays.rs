@@ -121,6 +121,7 @@ fn main() {
         width: 512,
         height: 512,
         pixel_samples: 1,
+        motion: None,
     };
     let cases = [("church", church.0, CameraConfig { width: 512, height: 512, ..church.1 }), ("grid-1M", grid(708), grid_cam)];
     // 16 light directions over the upper hemisphere, like a set of active lights.

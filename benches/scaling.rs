@@ -95,7 +95,7 @@ fn main() {
     for segments in [16, 256, 1024] {
         // The church plus a tessellated sphere: 16 → ~250, 256 → ~65 k, 1024 → ~1 M triangles.
         let mut s = base();
-        s.geometry.push(GeometryConfig::Sphere { center: [-7.0, 1.5, 3.0], radius: 1.5, albedo: [0.6, 0.6, 0.6], segments });
+        s.geometry.push(GeometryConfig::Sphere { center: [-7.0, 1.5, 3.0], radius: 1.5, albedo: [0.6, 0.6, 0.6], segments, motion: None });
         row(&format!("sphere segments {segments}"), s);
     }
 }

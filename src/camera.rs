@@ -96,6 +96,7 @@ mod tests {
             width: 4,
             height: 2,
             pixel_samples: 1,
+            motion: None,
         });
         assert!(cam.ray_dir(3.5, 1.0).x > 0.0);
         assert!(cam.ray_dir(2.0, 0.5).y > 0.0, "row 0 is the top");
@@ -112,6 +113,7 @@ mod tests {
             width: 8,
             height: 8,
             pixel_samples: 16,
+            motion: None,
         });
         assert_eq!(cam.sub, 4);
         let mut distinct = std::collections::HashSet::new();

@@ -8,7 +8,8 @@
 //!   and [`DirectionTrack`];
 //!   the lights alive in the current frame are listed in
 //!   [`ActiveLights`](crate::resources::ActiveLights);
-//! - a **mesh** of the scene: [`MeshInstance`].
+//! - a **mesh** of the scene: [`MeshInstance`] (posed for the current frame), plus
+//!   [`RestMesh`] when it moves.
 //!
 //! hecs iterates entities in arbitrary order, so every kind that is summed or written
 //! carries a stable integer id; systems sort by it before any float reduction.
@@ -114,6 +115,11 @@ pub struct RadianceTrack(pub Vec<Vec3>);
 /// what makes moving lights cheap to shade.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DirectionTrack(pub Vec<Vec3>);
+
+/// The mesh of a moving geometry entry as its own fields place it, before its motion:
+/// what `pose_meshes` moves into the entry's [`MeshInstance`] each frame.
+#[derive(Clone, Debug)]
+pub struct RestMesh(pub Arc<Mesh>);
 
 /// One geometry entry of the scene.
 #[derive(Clone, Debug)]

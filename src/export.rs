@@ -38,7 +38,8 @@ pub fn export_mitsuba(scene: &Scene, frame: u32, spp: u32, dir: &Path) -> Result
     create_dir(dir)?;
     let (env, _) = load_frame(&scene.environment, &scene.input, &scene.assets, frame)?;
     write_exr(&dir.join("env.exr"), env.width, env.height, &env.texels)?;
-    let c = &scene.camera;
+    // The camera and meshes as they are posed in this frame.
+    let c = &scene.camera.at(frame);
     let mut xml = String::new();
     let v = |a: [f32; 3]| format!("{:?}, {:?}, {:?}", a[0], a[1], a[2]);
     // `writeln!` into a String cannot fail.
@@ -77,7 +78,7 @@ pub fn export_mitsuba(scene: &Scene, frame: u32, spp: u32, dir: &Path) -> Result
     let _ = writeln!(xml, "  </emitter>");
     let (mut shapes, mut triangles) = (0, 0);
     for (k, g) in scene.geometry.iter().enumerate() {
-        let (mesh, _) = geometry::load(g, &scene.assets)?;
+        let (mesh, _) = geometry::load_at(g, &scene.assets, frame)?;
         for (albedo, tris) in by_albedo(&mesh) {
             let name = format!("mesh_{k}_{shapes}.ply");
             write_bytes_atomic(&dir.join(&name), &ply(&mesh, &tris))?;

@@ -16,7 +16,7 @@ use std::sync::Arc;
 pub struct Resources {
     /// The validated scene, with its selected schedule.
     pub scene: Arc<Scene>,
-    /// The camera (static in this version).
+    /// The camera of the current frame (`pose_camera` sets it when the camera moves).
     pub camera: Camera,
     /// Number of frames of the VEM.
     pub frame_count: u32,
@@ -28,7 +28,8 @@ pub struct Resources {
     pub out_dir: PathBuf,
     /// Ray-tracing acceleration structure, present only when the scene has geometry.
     pub accel: Option<Accel>,
-    /// Primary hits, computed once for the static camera.
+    /// Primary hits: computed once for a static scene, every frame when the camera or
+    /// geometry moves.
     pub gbuffer: Option<GBuffer>,
     /// Shadow-test results of the live lights, when the schedule reuses them across frames.
     pub visibility: Option<VisibilityCache>,
@@ -72,7 +73,8 @@ pub type Progress = Arc<dyn Fn(&str) + Send + Sync>;
 impl Resources {
     /// Resources for `scene`, writing to `out_dir`, rendering the scene's frames.
     pub fn new(scene: Arc<Scene>, out_dir: PathBuf) -> Resources {
-        let camera = Camera::new(&scene.camera);
+        // A moving camera starts at the first rendered frame (`pose_camera` moves it on).
+        let camera = Camera::new(&scene.camera.at(scene.run.frames.start));
         Resources {
             camera,
             frame_count: scene.frame_count,

@@ -128,7 +128,7 @@ pub struct Schedule {
     /// Finish stage.
     pub finish: Vec<Box<dyn System>>,
     /// Systems the scene does not need, each with the reason it was left out.
-    pub left_out: Vec<(&'static str, &'static str)>,
+    pub left_out: Vec<(String, String)>,
 }
 
 impl Schedule {
@@ -139,8 +139,8 @@ impl Schedule {
     }
 
     /// Record a system left out of the schedule and why (printed by the plan).
-    pub fn leave_out(&mut self, system: &'static str, why: &'static str) -> &mut Self {
-        self.left_out.push((system, why));
+    pub fn leave_out(&mut self, system: impl Into<String>, why: impl Into<String>) -> &mut Self {
+        self.left_out.push((system.into(), why.into()));
         self
     }
 

@@ -3,11 +3,12 @@
 //! | family | systems | stage |
 //! |---|---|---|
 //! | [`environment`] | `load_environment` | preprocess |
-//! | [`geometry`] | `load_geometry` | preprocess |
+//! | [`geometry`] | `load_geometry` (preprocess); `pose_meshes` (per frame, moving geometry only) | |
+//! | [`camera`] | `pose_camera` (moving camera only) | per frame |
 //! | [`sampling`] | `sample_importance` or `sample_uniform` | preprocess |
 //! | [`clustering`] | `cluster_kmeans`, `cluster_frame_kmeans`, `cluster_coherent` or `cluster_per_frame` | preprocess |
 //! | [`lights`] | `save_lights` or `load_lights` | preprocess |
-//! | [`shading`] | `build_bvh`, `trace_primary` (preprocess); `shade_tiles` or `shade_reference` (per frame) | |
+//! | [`shading`] | `build_bvh`, `trace_primary` (preprocess, or per frame when something moves); `shade_tiles` or `shade_reference` (per frame) | |
 //! | [`activation`] | `activate_lights` | per frame |
 //! | [`shading`] | `cache_visibility` (persistent lights only) | per frame |
 //! | [`output`] | `write_frame` (per frame); `write_gif`, `write_light_figure`, `write_run_report` (finish) | |
@@ -25,6 +26,7 @@
 //! run it through the user's path with no new test code.
 
 pub mod activation;
+pub mod camera;
 pub mod clustering;
 pub mod environment;
 pub mod geometry;
@@ -63,8 +65,12 @@ pub fn uses_seed(scene: &Scene) -> bool {
 ///   environment), so no sampling, clustering or activation either;
 /// - a shader that does not use lights (`Reference`) → no lights either;
 /// - lights from a file → no sampling or clustering, and only the rendered VEM frames load;
-/// - shadow masks are kept across frames only where lights outlive a frame without moving
-///   and the shader reads them;
+/// - a moving camera (asked of the scene, `Scene::camera_moves`) → the camera is posed and
+///   the primary hits traced every frame; moving geometry (`Scene::moving_geometry`) →
+///   the meshes are posed and the BVH rebuilt and the primary hits traced every frame;
+///   either → no shadow mask is kept across frames;
+/// - shadow masks are kept across frames only where lights outlive a frame without moving,
+///   the camera and geometry hold still, and the shader reads them;
 /// - formats decide the writers (no `Gif` → no `write_gif`);
 /// - scoring (`compare`) adds the metrics family's per-frame system.
 pub fn build_schedule(scene: &Scene) -> Schedule {
@@ -100,17 +106,62 @@ pub fn build_schedule(scene: &Scene) -> Schedule {
             }
         }
     }
-    if geometry {
+    // What motion leaves to each frame: the pose, the BVH, the primary hits.
+    let camera_moves = scene.camera_moves();
+    let moving = scene.moving_geometry();
+    let geometry_moves = geometry && !moving.is_empty();
+    let entries = moving.iter().map(|k| format!("geometry[{k}]")).collect::<Vec<_>>().join(", ");
+    if geometry && !geometry_moves {
         s.add(Stage::Preprocess, shading::BuildBvh);
     }
-    s.add(Stage::Preprocess, shading::TracePrimary);
+    if camera_moves || geometry_moves {
+        let why = match (camera_moves, geometry_moves) {
+            (true, false) => "the camera moves (camera.motion): a pixel sees another point every frame".to_string(),
+            (false, _) => format!("{entries} move: what a pixel sees can change every frame"),
+            (true, true) => format!("the camera and {entries} move"),
+        };
+        s.leave_out("trace_primary (once)", format!("{why}; traced every frame instead"));
+    } else {
+        s.add(Stage::Preprocess, shading::TracePrimary);
+    }
+    if geometry_moves {
+        s.leave_out("build_bvh (once)", format!("{entries} move (geometry[k].motion): the BVH is rebuilt every frame (not refit)"));
+    }
+    if camera_moves {
+        s.add(Stage::PerFrame, camera::PoseCamera);
+    }
+    if geometry_moves {
+        s.add(Stage::PerFrame, geometry::PoseMeshes);
+        s.add(Stage::PerFrame, shading::BuildBvh);
+    }
+    if camera_moves || geometry_moves {
+        s.add(Stage::PerFrame, shading::TracePrimary);
+    }
     if lights {
         s.add(Stage::PerFrame, activation::ActivateLights);
         // Lights that outlive a frame without moving keep their shadow tests (static camera
         // and geometry). Lights from a file persist unless each lives one frame; reusing
         // their masks is exact either way.
         let persistent = from_file || (sched.clusterer().lights_persist() && !sched.clusterer().lights_move());
-        if !persistent {
+        if geometry_moves {
+            // A static point's shadow ray can meet a moving mesh in any frame, so no mask
+            // holds for a light's life, not even one of a static mesh's pixels. Keeping the
+            // static meshes' part (a mask per light against them, a trace per frame against
+            // the moving ones) would be exact in exact arithmetic, but two BVHs round their
+            // tests unlike the scene's one, so the frames would not be bit for bit those of
+            // tracing every ray; the reuse is left out instead.
+            s.leave_out(
+                "cache_visibility",
+                format!(
+                    "{entries} move: a moving mesh can shadow any point in any frame, static meshes' points included, so no shadow test holds across frames"
+                ),
+            );
+        } else if camera_moves {
+            s.leave_out(
+                "cache_visibility",
+                "the camera moves: a mask holds a bit per pixel, and a pixel sees another point every frame",
+            );
+        } else if !persistent {
             let why = if sched.clusterer().lights_move() {
                 "the clusterer's lights change direction every frame: a mask would be used once"
             } else {

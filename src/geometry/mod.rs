@@ -4,7 +4,7 @@
 pub mod obj;
 pub mod primitives;
 
-use crate::scene::{Assets, GeometryConfig};
+use crate::scene::{Assets, GeometryConfig, RigidTransform};
 use crate::Result;
 use glam::Vec3;
 
@@ -75,24 +75,46 @@ impl Mesh {
     }
 }
 
+/// `mesh` moved by a rigid transform: corners by [`RigidTransform::point`], shading
+/// normals by its rotation; triangles that rounding made degenerate are dropped (as on load).
+pub fn transformed(mesh: &Mesh, t: &RigidTransform) -> Mesh {
+    let mut out = Mesh {
+        triangles: mesh.triangles.iter().map(|tri| tri.map(|p| t.point(p))).collect(),
+        albedo: mesh.albedo.clone(),
+        normals: mesh.normals.as_ref().map(|ns| ns.iter().map(|n| n.map(|v| t.normal(v))).collect()),
+    };
+    out.drop_degenerate();
+    out
+}
+
 /// Build the mesh of one scene geometry entry; also returns how many degenerate triangles
 /// were dropped.
 pub fn load(g: &GeometryConfig, assets: &Assets) -> Result<(Mesh, usize)> {
     let mut mesh = match g {
-        GeometryConfig::Obj { path, albedo, scale, translate, smooth } => {
+        GeometryConfig::Obj { path, albedo, scale, translate, smooth, .. } => {
             obj::load(assets, path, albedo.map(|a| Vec3::from(a.0)), *scale, Vec3::from(*translate), *smooth)?
         }
-        GeometryConfig::Plane { center, normal, size, albedo } => {
+        GeometryConfig::Plane { center, normal, size, albedo, .. } => {
             primitives::plane(Vec3::from(*center), Vec3::from(*normal), *size, Vec3::from(*albedo))
         }
-        GeometryConfig::Quad { corner, edge_u, edge_v, albedo } => {
+        GeometryConfig::Quad { corner, edge_u, edge_v, albedo, .. } => {
             primitives::quad(Vec3::from(*corner), Vec3::from(*edge_u), Vec3::from(*edge_v), Vec3::from(*albedo))
         }
-        GeometryConfig::Sphere { center, radius, albedo, segments } => {
+        GeometryConfig::Sphere { center, radius, albedo, segments, .. } => {
             primitives::sphere(Vec3::from(*center), *radius, *segments, Vec3::from(*albedo))
         }
-        GeometryConfig::Box { min, max, albedo } => primitives::cuboid(Vec3::from(*min), Vec3::from(*max), Vec3::from(*albedo)),
+        GeometryConfig::Box { min, max, albedo, .. } => primitives::cuboid(Vec3::from(*min), Vec3::from(*max), Vec3::from(*albedo)),
     };
     let dropped = mesh.drop_degenerate();
     Ok((mesh, dropped))
+}
+
+/// The mesh of one scene geometry entry at frame `t`: [`load`], then moved by the entry's
+/// motion at `t` (if it has one).
+pub fn load_at(g: &GeometryConfig, assets: &Assets, t: u32) -> Result<(Mesh, usize)> {
+    let (mesh, dropped) = load(g, assets)?;
+    Ok(match g.motion() {
+        Some(m) => (transformed(&mesh, &m.at(t)), dropped),
+        None => (mesh, dropped),
+    })
 }

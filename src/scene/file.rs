@@ -12,6 +12,7 @@
 
 use crate::color::ToneMap;
 use crate::envmap::Interpolation;
+use super::motion::{CameraMotion, MeshMotion};
 use crate::systems::{clustering::ClustererConfig, sampling::SamplerConfig, shading::ShadingConfig};
 use serde::{Deserialize, Serialize};
 
@@ -25,7 +26,7 @@ pub type V3 = [f32; 3];
 pub struct SceneFile {
     /// Name; the default output folder is `out/<name>/`.
     pub name: String,
-    /// The pinhole camera (static).
+    /// The pinhole camera (static, or moving with `camera.motion`).
     pub camera: CameraConfig,
     /// Meshes and primitives; empty means only the environment is seen (no BVH is built).
     #[serde(default)]
@@ -68,6 +69,10 @@ pub struct CameraConfig {
     /// through the pixel centre.
     #[serde(default = "one_sample", skip_serializing_if = "is_one_sample")]
     pub pixel_samples: u32,
+    /// Keyframes of eye, target, up and fov_y over the frames ([`CameraMotion`]); none: a
+    /// static camera.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion: Option<CameraMotion>,
 }
 
 fn one_sample() -> u32 {
@@ -102,6 +107,9 @@ pub enum GeometryConfig {
         /// Interpolate the file's vertex normals (if it has them) instead of flat normals.
         #[serde(default)]
         smooth: bool,
+        /// A rigid motion over the frames ([`MeshMotion`]); none: static.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        motion: Option<MeshMotion>,
     },
     /// A square of side `size` centred at `center`, facing `normal`.
     Plane {
@@ -113,6 +121,9 @@ pub enum GeometryConfig {
         size: f32,
         /// Albedo.
         albedo: V3,
+        /// A rigid motion over the frames ([`MeshMotion`]); none: static.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        motion: Option<MeshMotion>,
     },
     /// The parallelogram `corner + s·edge_u + t·edge_v`, s, t ∈ [0, 1].
     Quad {
@@ -124,6 +135,9 @@ pub enum GeometryConfig {
         edge_v: V3,
         /// Albedo.
         albedo: V3,
+        /// A rigid motion over the frames ([`MeshMotion`]); none: static.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        motion: Option<MeshMotion>,
     },
     /// A UV sphere tessellated into `segments × segments/2` quads.
     Sphere {
@@ -136,6 +150,9 @@ pub enum GeometryConfig {
         /// Segments around the equator (≥ 3).
         #[serde(default = "sphere_segments")]
         segments: u32,
+        /// A rigid motion over the frames ([`MeshMotion`]); none: static.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        motion: Option<MeshMotion>,
     },
     /// An axis-aligned box.
     Box {
@@ -145,7 +162,28 @@ pub enum GeometryConfig {
         max: V3,
         /// Albedo.
         albedo: V3,
+        /// A rigid motion over the frames ([`MeshMotion`]); none: static.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        motion: Option<MeshMotion>,
     },
+}
+
+impl GeometryConfig {
+    /// The entry's motion, if it has one.
+    pub fn motion(&self) -> Option<&MeshMotion> {
+        match self {
+            GeometryConfig::Obj { motion, .. }
+            | GeometryConfig::Plane { motion, .. }
+            | GeometryConfig::Quad { motion, .. }
+            | GeometryConfig::Sphere { motion, .. }
+            | GeometryConfig::Box { motion, .. } => motion.as_ref(),
+        }
+    }
+
+    /// True when the entry's transform changes over the frames.
+    pub fn moves(&self) -> bool {
+        self.motion().is_some_and(MeshMotion::moves)
+    }
 }
 
 /// An albedo inside an `Option`, written `Some((r, g, b))`. (A newtype, so that the

@@ -6,6 +6,7 @@
 //! for the scene built into the binary, from the assets built in with it ([`Assets`]).
 
 pub mod file;
+pub mod motion;
 pub mod validate;
 
 use crate::systems::shading::ShadingConfig;
@@ -14,6 +15,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 pub use file::*;
+pub use motion::{CameraKey, CameraMotion, KeyInterpolation, MeshMotion, RigidTransform, TransformKey};
 
 /// The default scene, built into the binary so `dibl-ecs play` works from any folder.
 pub const EMBEDDED_SCENE: (&str, &str) = ("sun-sky.ron", include_str!("../../scenes/sun-sky.ron"));
@@ -368,6 +370,19 @@ impl Scene {
         self.frame_count = environment.frame_count();
         self.run.frames = 0..self.frame_count;
         self.environment = environment;
+    }
+
+    /// True when the camera's pose changes over the frames (`camera.motion`): the primary
+    /// hits then hold for one frame only.
+    pub fn camera_moves(&self) -> bool {
+        self.camera.moves()
+    }
+
+    /// The geometry entries whose transform changes over the frames (`geometry[k].motion`),
+    /// by index: with any, the BVH and the primary hits hold for one frame only, and so does
+    /// every shadow test.
+    pub fn moving_geometry(&self) -> Vec<usize> {
+        self.geometry.iter().enumerate().filter(|(_, g)| g.moves()).map(|(k, _)| k).collect()
     }
 
     /// The scene's name.

@@ -1,6 +1,7 @@
 //! Range checks of a parsed scene. Each failure names the dotted field path and the rule.
 
 use super::file::*;
+use super::motion::{self, CameraMotion, MeshMotion};
 
 /// A failed check: `(field path, message)`.
 pub type Invalid = (String, String);
@@ -85,6 +86,15 @@ pub fn validate(f: &SceneFile) -> Result<(), Invalid> {
     }
     environment(&f.environment)?;
     let frames = f.environment.frame_count() as u64;
+    // Motion keys are checked against the VEM's frames, at every frame.
+    if let Some(m) = &f.camera.motion {
+        camera_motion("camera.motion", &f.camera, m, frames as u32)?;
+    }
+    for (k, g) in f.geometry.iter().enumerate() {
+        if let Some(m) = g.motion() {
+            mesh_motion(&format!("geometry[{k}].motion"), m, frames as u32)?;
+        }
+    }
     finite("output.exposure", f.output.exposure)?;
     if f.output.exposure.abs() > 64.0 {
         return fail("output.exposure", format!("must be within ±64 stops, got {}", f.output.exposure));
@@ -158,25 +168,25 @@ fn geometry(field: &str, g: &GeometryConfig) -> Result<(), Invalid> {
             positive(&format!("{field}.scale"), *scale)?;
             finite3(&format!("{field}.translate"), *translate)
         }
-        GeometryConfig::Plane { center, normal, size, albedo: a } => {
+        GeometryConfig::Plane { center, normal, size, albedo: a, .. } => {
             finite3(&format!("{field}.center"), *center)?;
             direction(&format!("{field}.normal"), *normal)?;
             positive(&format!("{field}.size"), *size)?;
             albedo(&format!("{field}.albedo"), *a)
         }
-        GeometryConfig::Quad { corner, edge_u, edge_v, albedo: a } => {
+        GeometryConfig::Quad { corner, edge_u, edge_v, albedo: a, .. } => {
             finite3(&format!("{field}.corner"), *corner)?;
             direction(&format!("{field}.edge_u"), *edge_u)?;
             direction(&format!("{field}.edge_v"), *edge_v)?;
             albedo(&format!("{field}.albedo"), *a)
         }
-        GeometryConfig::Sphere { center, radius, albedo: a, segments } => {
+        GeometryConfig::Sphere { center, radius, albedo: a, segments, .. } => {
             finite3(&format!("{field}.center"), *center)?;
             positive(&format!("{field}.radius"), *radius)?;
             count(&format!("{field}.segments"), *segments as u64, 3, 4096)?;
             albedo(&format!("{field}.albedo"), *a)
         }
-        GeometryConfig::Box { min, max, albedo: a } => {
+        GeometryConfig::Box { min, max, albedo: a, .. } => {
             finite3(&format!("{field}.min"), *min)?;
             finite3(&format!("{field}.max"), *max)?;
             if (0..3).any(|k| min[k] >= max[k]) {
@@ -328,4 +338,89 @@ fn schedule(field: &str, s: &ScheduleConfig, frames: u64) -> Result<(), Invalid>
         }
     }
     s.shading.validate(&format!("{field}.shading"))
+}
+
+/// Key frames: at least one, each inside the VEM's `frames`, strictly ascending.
+fn key_frames(field: &str, keys: &[u32], frames: u32) -> Result<(), Invalid> {
+    if keys.is_empty() {
+        return fail(format!("{field}.keys"), "needs at least one key (leave `motion` out for none)");
+    }
+    for (k, &t) in keys.iter().enumerate() {
+        if t >= frames {
+            return fail(format!("{field}.keys[{k}].frame"), format!("must be a frame of the VEM (0..{frames}, from 0), got {t}"));
+        }
+        if k > 0 && t <= keys[k - 1] {
+            let what = if t == keys[k - 1] { "a duplicate of the key before" } else { "the keys must be in ascending frame order" };
+            return fail(format!("{field}.keys[{k}].frame"), format!("frames must be strictly ascending: {t} after {} ({what})", keys[k - 1]));
+        }
+    }
+    Ok(())
+}
+
+/// Where frame `t` lies among the keys, for messages, and the key a failure there names.
+fn at_frame(frames: &[u32], t: u32) -> (usize, String) {
+    match motion::segment(frames, t) {
+        (k, None) if frames[k] == t => (k, format!("at frame {t} (the key's frame)")),
+        (k, None) => (k, format!("at frame {t} (held from keys[{k}] at frame {})", frames[k])),
+        (k, Some(n)) => (n, format!("at frame {t} (between keys[{k}] at frame {} and keys[{n}] at frame {})", frames[k], frames[n])),
+    }
+}
+
+/// Camera keys: frames, finite values, and at every frame of the VEM (not only at the keys:
+/// a spline can swing between them) a valid pinhole: eye ≠ target, up not parallel to the
+/// view direction, fov_y in (0, 180).
+fn camera_motion(field: &str, base: &CameraConfig, m: &CameraMotion, frames: u32) -> Result<(), Invalid> {
+    let keys = m.frames();
+    key_frames(field, &keys, frames)?;
+    for (k, key) in m.keys.iter().enumerate() {
+        for (name, v) in [("eye", key.eye), ("target", key.target), ("up", key.up)] {
+            if let Some(v) = v {
+                finite3(&format!("{field}.keys[{k}].{name}"), v)?;
+            }
+        }
+        if let Some(fov) = key.fov_y {
+            finite(&format!("{field}.keys[{k}].fov_y"), fov)?;
+        }
+    }
+    for t in 0..frames {
+        let c = base.at(t);
+        let fwd = glam::Vec3::from(c.target) - glam::Vec3::from(c.eye);
+        let up = glam::Vec3::from(c.up);
+        let (k, at) = at_frame(&keys, t);
+        let key = format!("{field}.keys[{k}]");
+        if !(fwd.length_squared() > 0.0 && fwd.length_squared().is_finite()) {
+            return fail(format!("{key}.target"), format!("{at} the target {:?} is the eye {:?}: no view direction", c.target, c.eye));
+        }
+        if !(up.length_squared() > 0.0 && up.is_finite()) || fwd.normalize().cross(up.normalize()).length() < 1e-6 {
+            return fail(
+                format!("{key}.up"),
+                format!("{at} the up vector {:?} is zero or parallel to the view direction {:?}", c.up, fwd.normalize().to_array()),
+            );
+        }
+        if !(c.fov_y > 0.0 && c.fov_y < 180.0) {
+            return fail(format!("{key}.fov_y"), format!("{at} fov_y is {} degrees: it must be in (0, 180)", c.fov_y));
+        }
+    }
+    Ok(())
+}
+
+/// Transform keys: frames, a finite pivot, translations and angles, and a finite scale > 0
+/// at every frame of the VEM (a spline can dip below 0 between positive keys).
+fn mesh_motion(field: &str, m: &MeshMotion, frames: u32) -> Result<(), Invalid> {
+    let keys = m.frames();
+    finite3(&format!("{field}.pivot"), m.pivot)?;
+    key_frames(field, &keys, frames)?;
+    for (k, key) in m.keys.iter().enumerate() {
+        finite3(&format!("{field}.keys[{k}].translate"), key.translate)?;
+        finite3(&format!("{field}.keys[{k}].rotate"), key.rotate)?;
+        positive(&format!("{field}.keys[{k}].scale"), key.scale)?;
+    }
+    for t in 0..frames {
+        let key = m.key_at(t);
+        if !(key.scale > 0.0 && key.scale.is_finite()) {
+            let (k, at) = at_frame(&keys, t);
+            return fail(format!("{field}.keys[{k}].scale"), format!("{at} the scale is {}: it must be > 0 (finite)", key.scale));
+        }
+    }
+    Ok(())
 }

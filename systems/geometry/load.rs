@@ -1,6 +1,8 @@
-//! `load_geometry`: spawns one [`MeshInstance`] per entry of the scene's `geometry` list.
+//! `load_geometry`: spawns one [`MeshInstance`] per entry of the scene's `geometry` list,
+//! posed for the first rendered frame (an entry with a constant `motion` is placed once
+//! here); an entry that moves keeps its unmoved mesh too ([`RestMesh`]) for `pose_meshes`.
 
-use crate::components::MeshInstance;
+use crate::components::{MeshInstance, RestMesh};
 use crate::geometry;
 use crate::resources::Resources;
 use crate::schedule::{Role, System};
@@ -39,10 +41,23 @@ impl System for LoadGeometry {
             }
         }
         for (k, g) in scene.geometry.iter().enumerate() {
-            let (mesh, d) = geometry::load(g, &scene.assets)?;
-            triangles += mesh.len();
+            let (rest, d) = geometry::load(g, &scene.assets)?;
+            triangles += rest.len();
             dropped += d;
-            world.spawn((MeshInstance { index: k as u32, mesh: Arc::new(mesh) },));
+            let index = k as u32;
+            match g.motion() {
+                None => {
+                    world.spawn((MeshInstance { index, mesh: Arc::new(rest) },));
+                }
+                Some(m) => {
+                    let mesh = Arc::new(geometry::transformed(&rest, &m.at(res.frames.start)));
+                    if g.moves() {
+                        world.spawn((MeshInstance { index, mesh }, RestMesh(Arc::new(rest))));
+                    } else {
+                        world.spawn((MeshInstance { index, mesh },));
+                    }
+                }
+            }
         }
         res.reports.insert(
             self.name().into(),

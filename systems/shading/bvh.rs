@@ -1,5 +1,8 @@
 //! `build_bvh` — builds the acceleration structure over every mesh, in scene order.
-//! Scheduled only when the scene has geometry. No parameters.
+//! Scheduled only when the scene has geometry: once (preprocess) for static geometry, per
+//! frame after `pose_meshes` when some entry moves (a full rebuild, not a refit: the tree is
+//! then the one a static scene of that frame's poses gets, so a moving scene's frame is
+//! bit for bit that static scene's). No parameters.
 
 use crate::accel::Accel;
 use crate::components::MeshInstance;

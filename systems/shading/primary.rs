@@ -1,7 +1,8 @@
-//! `trace_primary` — the primary rays, once for the static camera: one through each pixel
-//! centre, or `camera.pixel_samples` jittered ones per pixel (one per stratum of an s × s
-//! grid); the hits form the [`GBuffer`] every frame reuses. Without geometry every sample is
-//! a miss and no ray is traced. No parameters of its own.
+//! `trace_primary` — the primary rays: one through each pixel centre, or
+//! `camera.pixel_samples` jittered ones per pixel (one per stratum of an s × s grid); the
+//! hits form the [`GBuffer`]. Scheduled once (preprocess) when camera and geometry are
+//! static, so every frame reuses it, and per frame when either moves. Without geometry every
+//! sample is a miss and no ray is traced. No parameters of its own.
 
 use crate::resources::{GBuffer, PrimaryHit, Resources};
 use crate::schedule::{Role, System};
@@ -24,7 +25,7 @@ impl System for TracePrimary {
     }
 
     fn params(&self) -> serde_json::Value {
-        "camera.pixel_samples per pixel (1: the centre), static camera".into()
+        "camera.pixel_samples per pixel (1: the centre)".into()
     }
 
     fn run(&mut self, _world: &mut World, res: &mut Resources) -> Result<()> {
@@ -75,7 +76,8 @@ impl System for TracePrimary {
         };
         pixels.par_iter_mut().enumerate().with_min_len(256).for_each(|(k, px)| *px = hit_of(k));
         let hits = pixels.iter().filter(|p| matches!(p, PrimaryHit::Hit { .. })).count();
-        res.stats.primary_rays = if accel.is_some() { (w * h) as u64 } else { 0 };
+        // Summed over the runs: once for a static scene, once per frame for a moving one.
+        res.stats.primary_rays += if accel.is_some() { (w * h) as u64 } else { 0 };
         res.gbuffer = Some(GBuffer { pixels, hits, width: w, height: h, sub: s });
         Ok(())
     }
