@@ -15,6 +15,7 @@ mod farm;
 mod feedback;
 mod metrics;
 mod mitsuba;
+mod motion;
 mod outputs;
 mod play;
 mod regions;
