@@ -157,10 +157,7 @@ pub fn build_schedule(scene: &Scene) -> Schedule {
                 ),
             );
         } else if camera_moves {
-            s.leave_out(
-                "cache_visibility",
-                "the camera moves: a mask holds a bit per pixel, and a pixel sees another point every frame",
-            );
+            s.leave_out("cache_visibility", "the camera moves: a mask holds a bit per pixel, and a pixel sees another point every frame");
         } else if !persistent {
             let why = if sched.clusterer().lights_move() {
                 "the clusterer's lights change direction every frame: a mask would be used once"

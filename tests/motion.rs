@@ -84,8 +84,8 @@ fn a_moving_sequence_is_bit_for_bit_each_frame_rendered_as_its_own_static_scene(
         let parsed = Scene::load(&one).unwrap();
         assert!(!parsed.camera_moves() && parsed.moving_geometry().is_empty(), "frame {t}'s scene is static: {text}");
         // The static scene keeps the shadow masks across frames; the moving one cannot.
-        let plan = String::from_utf8_lossy(&dibl(&["plan", one.to_str().unwrap(), "--lights", lights.to_str().unwrap()], "1").stdout)
-            .into_owned();
+        let plan =
+            String::from_utf8_lossy(&dibl(&["plan", one.to_str().unwrap(), "--lights", lights.to_str().unwrap()], "1").stdout).into_owned();
         assert!(plan.split("left out:").next().unwrap().contains("cache_visibility"), "{plan}");
         let out = dir.join(format!("static-{t}"));
         play(&one, &out, &["--lights", lights.to_str().unwrap(), "--frames", &format!("{t}..{}", t + 1)], "1");
@@ -106,7 +106,8 @@ fn a_moving_sequence_is_bit_for_bit_each_frame_rendered_as_its_own_static_scene(
     assert!(left_out.contains("build_bvh (once)") && left_out.contains("trace_primary (once)"), "{plan}");
     // A moving camera over static geometry: the BVH stays built once, the masks still go.
     let camera_only = dir.join("camera-only.ron");
-    std::fs::write(&camera_only, MOVING.replace("(frame: 4, translate: (1.5, 0.0, -0.5), rotate: (0.0, 50.0, 0.0), scale: 0.8)", "")).unwrap();
+    std::fs::write(&camera_only, MOVING.replace("(frame: 4, translate: (1.5, 0.0, -0.5), rotate: (0.0, 50.0, 0.0), scale: 0.8)", ""))
+        .unwrap();
     let plan = String::from_utf8_lossy(&dibl(&["plan", camera_only.to_str().unwrap()], "1").stdout).into_owned();
     let (scheduled, left_out) = plan.split_once("left out:").unwrap();
     assert!(scheduled.split("per frame:").next().unwrap().contains("build_bvh"), "{plan}");
@@ -289,9 +290,10 @@ fn a_camera_without_moving_keys_renders_the_static_cameras_bytes() {
         schedule: (seed: 2, sampler: Importance(samples: 16), clusterer: KMeans(k: 8)))"#;
     let dir = temp_dir("motion-still");
     let mut outputs = Vec::new();
-    for (k, motion) in ["", ", motion: (keys: [(frame: 1)])", ", motion: (keys: [(frame: 0, fov_y: 40.0), (frame: 2, eye: (4.0, 3.0, 6.0))])"]
-        .iter()
-        .enumerate()
+    for (k, motion) in
+        ["", ", motion: (keys: [(frame: 1)])", ", motion: (keys: [(frame: 0, fov_y: 40.0), (frame: 2, eye: (4.0, 3.0, 6.0))])"]
+            .iter()
+            .enumerate()
     {
         let scene = dir.join(format!("still{k}.ron"));
         std::fs::write(&scene, text.replace("MOTION", motion)).unwrap();

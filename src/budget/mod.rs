@@ -135,6 +135,7 @@ impl Estimate {
         let reuse = lights
             && scene.schedule.shading.reads_visibility_masks()
             && scene.run.reuse_visibility
+            && scene.holds_still()
             && (scene.run.lights.is_some() || (scene.schedule.clusterer().lights_persist() && !scene.schedule.clusterer().lights_move()));
         if reuse && sampled {
             // At most every light alive at once: the bound, whatever lifetimes the clustering finds.

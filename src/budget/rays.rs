@@ -112,8 +112,7 @@ pub fn estimate_rays(scene: &Scene) -> Result<RayEstimate> {
     let persistent =
         scene.run.lights.is_some() || (scene.schedule.clusterer().lights_persist() && !scene.schedule.clusterer().lights_move());
     // Motion leaves the reuse out (see `build_schedule`): every frame traces its own rays.
-    let still = !scene.camera_moves() && scene.moving_geometry().is_empty();
-    let reuse = shading.reads_visibility_masks() && persistent && scene.run.reuse_visibility && still;
+    let reuse = shading.reads_visibility_masks() && persistent && scene.run.reuse_visibility && scene.holds_still();
     if shading.uses_lights() {
         if scene.run.lights.is_some() {
             return Ok(RayEstimate { rays: None, how: "lights from a file: counted when it is read".into() });

@@ -10,9 +10,9 @@
 //! )
 //! ```
 
+use super::motion::{CameraMotion, MeshMotion};
 use crate::color::ToneMap;
 use crate::envmap::Interpolation;
-use super::motion::{CameraMotion, MeshMotion};
 use crate::systems::{clustering::ClustererConfig, sampling::SamplerConfig, shading::ShadingConfig};
 use serde::{Deserialize, Serialize};
 

@@ -385,6 +385,12 @@ impl Scene {
         self.geometry.iter().enumerate().filter(|(_, g)| g.moves()).map(|(k, _)| k).collect()
     }
 
+    /// True when neither the camera nor any geometry moves: what a pixel sees, and every
+    /// shadow test from it, holds for the whole sequence (so shadow masks can be reused).
+    pub fn holds_still(&self) -> bool {
+        !self.camera_moves() && self.moving_geometry().is_empty()
+    }
+
     /// The scene's name.
     pub fn name(&self) -> &str {
         &self.name

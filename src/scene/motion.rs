@@ -154,9 +154,7 @@ pub fn interpolate<const N: usize>(frames: &[u32], values: &[[f32; N]], how: Key
             };
             let (s2, s3) = (s * s, s * s * s);
             let (h00, h10, h01, h11) = (2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2);
-            std::array::from_fn(|c| {
-                h00 * values[a][c] + h10 * h * tangent(a, c) + h01 * values[b][c] + h11 * h * tangent(b, c)
-            })
+            std::array::from_fn(|c| h00 * values[a][c] + h10 * h * tangent(a, c) + h01 * values[b][c] + h11 * h * tangent(b, c))
         }
     }
 }

@@ -351,7 +351,10 @@ fn key_frames(field: &str, keys: &[u32], frames: u32) -> Result<(), Invalid> {
         }
         if k > 0 && t <= keys[k - 1] {
             let what = if t == keys[k - 1] { "a duplicate of the key before" } else { "the keys must be in ascending frame order" };
-            return fail(format!("{field}.keys[{k}].frame"), format!("frames must be strictly ascending: {t} after {} ({what})", keys[k - 1]));
+            return fail(
+                format!("{field}.keys[{k}].frame"),
+                format!("frames must be strictly ascending: {t} after {} ({what})", keys[k - 1]),
+            );
         }
     }
     Ok(())

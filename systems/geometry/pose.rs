@@ -30,10 +30,11 @@ impl System for PoseMeshes {
     fn run(&mut self, world: &mut World, res: &mut Resources) -> Result<()> {
         let t = res.frame;
         for (instance, rest) in world.query_mut::<(&mut MeshInstance, &RestMesh)>() {
-            let motion = res.scene.geometry.get(instance.index as usize).and_then(|g| g.motion()).ok_or_else(|| Error::System {
-                system: "pose_meshes",
-                message: format!("geometry[{}] has no motion", instance.index),
-            })?;
+            let motion =
+                res.scene.geometry.get(instance.index as usize).and_then(|g| g.motion()).ok_or_else(|| Error::System {
+                    system: "pose_meshes",
+                    message: format!("geometry[{}] has no motion", instance.index),
+                })?;
             instance.mesh = Arc::new(geometry::transformed(&rest.0, &motion.at(t)));
         }
         Ok(())
