@@ -6,7 +6,7 @@
 //! light file; any other block is a list of `key: value` entries (one per line, a value may
 //! span lines), each value parsed as the type its key names.
 
-use dibl_ecs::scene::{parse_ron, EnvironmentConfig, GeometryConfig, SceneFile, ScheduleConfig};
+use dibl_ecs::scene::{parse_ron, CameraConfig, EnvironmentConfig, GeometryConfig, SceneFile, ScheduleConfig};
 use dibl_ecs::systems::clustering::ClustererConfig;
 use dibl_ecs::systems::lights::LightFile;
 use dibl_ecs::systems::sampling::SamplerConfig;
@@ -78,6 +78,7 @@ fn check_entry(key: &str, value: &str) -> Result<(), String> {
         "shading" => check(parse_ron::<ShadingConfig>(v).map_err(parse)?.validate("shading")),
         "environment" => parse_ron::<EnvironmentConfig>(v).map(drop).map_err(parse),
         "geometry" => parse_ron::<Vec<GeometryConfig>>(v).map(drop).map_err(parse),
+        "camera" => parse_ron::<CameraConfig>(v).map(drop).map_err(parse),
         "schedule" => parse_ron::<ScheduleConfig>(v).map(drop).map_err(parse),
         other => Err(format!("no rule for a snippet entry `{other}:`")),
     }
