@@ -147,7 +147,8 @@ pub struct CompareReport {
     pub exposure: f32,
     /// Preview tone map.
     pub tone_map: ToneMap,
-    /// Pixels that see geometry (the brightness ratio's pixel set).
+    /// Pixels that see geometry (the brightness ratio's pixel set), averaged over the
+    /// frames and rounded down when the scene moves (each frame's ratio uses its own set).
     pub surface_pixels: usize,
     /// Runs asked for of each variant that depends on its seed (`--seeds`).
     pub seeds: u32,
@@ -525,7 +526,10 @@ pub fn compare(scene: &Scene, opts: &CompareOptions) -> Result<CompareReport> {
         height: scene.camera.height,
         exposure: scene.output.exposure,
         tone_map: scene.output.tone_map,
-        surface_pixels: truth.mask.iter().filter(|&&m| m).count(),
+        surface_pixels: {
+            let counts: Vec<usize> = truth.masks.iter().map(|m| m.iter().filter(|&&x| x).count()).collect();
+            counts.iter().sum::<usize>() / counts.len().max(1)
+        },
         seeds: opts.seeds,
         definitions: report::definitions(opts.seeds),
         reference,

@@ -103,14 +103,27 @@ impl ReferenceCache {
 pub struct GroundTruth {
     /// Per frame from 0: `[linear, display]` intensity images.
     pub intensities: Vec<[Vec<f32>; 2]>,
-    /// Pixels whose primary ray hits geometry.
-    pub mask: Vec<bool>,
+    /// Pixels whose primary ray hits geometry: one mask per frame from 0 when the camera or
+    /// some geometry moves, else frame 0's alone (it then holds for every frame). Read it
+    /// through [`GroundTruth::mask`].
+    pub masks: Vec<Vec<bool>>,
     /// Per frame: the reference's own noise.
     pub noise: Vec<ReferenceNoise>,
     /// `(frame, linear RGB)` of the preview frames.
     pub previews: Vec<(u32, Vec<Vec3>)>,
     /// Every frame shrunk, in frame order, for `compare`'s animated strip.
     pub thumbs: Vec<Thumb>,
+}
+
+impl GroundTruth {
+    /// The pixels whose primary ray hits geometry in frame `t`: its own mask, or the only
+    /// one when the scene holds still; empty when none was recorded.
+    pub fn mask(&self, t: u32) -> &[bool] {
+        match self.masks.len() {
+            1 => &self.masks[0],
+            _ => self.masks.get(t as usize).map(Vec::as_slice).unwrap_or(&[]),
+        }
+    }
 }
 
 /// The reference's own noise in one frame, from its half-sample difference `D`.

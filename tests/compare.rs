@@ -719,3 +719,59 @@ fn the_cli_takes_extra_variants_and_refuses_bad_ones_naming_the_file() {
     assert_eq!(r.status.code(), Some(2), "{err}");
     assert!(err.contains("0003.exr") && err.contains("(7, 0)") && err.contains("non-negative"), "an invalid pixel is named: {err}");
 }
+
+/// A camera that turns from a box on its left to the box, nearer, on its right: the pixels
+/// that see geometry in frame 0 see the sky in frame 1.
+const TURNING: &str = r#"Scene(
+    name: "turning",
+    camera: (eye: (0.0, 1.0, 6.0), target: (2.0, 1.0, 0.0), fov_y: 40.0, width: 32, height: 24,
+        motion: (keys: [(frame: 0), (frame: 1, eye: (0.0, 1.0, 4.5), target: (-2.0, 1.0, 0.0))])),
+    geometry: [ Box(min: (-0.5, 0.0, -0.5), max: (0.5, 2.0, 0.5), albedo: (0.7, 0.7, 0.7)) ],
+    environment: SunSky(width: 64, height: 32, frames: 2, sun_path: [(90.0, 25.0)]),
+    output: (formats: [Exr]),
+    schedule: (seed: 2, sampler: Importance(samples: 16), clusterer: PerFrame),
+    variants: [(name: "reference", schedule: (seed: 9, sampler: Importance(samples: 1), clusterer: PerFrame, shading: Reference(spp: 16)))],
+)"#;
+
+#[test]
+fn under_a_moving_camera_each_frame_is_scored_over_its_own_surface_pixels() {
+    let dir = temp_dir("compare-moving");
+    let scene = scene_in(TURNING, &dir);
+    assert!(!scene.holds_still());
+    let opts = CompareOptions {
+        out: Some(dir.join("moving")),
+        cache: Some(dir.join("cache")),
+        previews: 0,
+        variants: Some(vec!["default".into()]),
+        ..Default::default()
+    };
+    let moving = compare(&scene, &opts).unwrap_or_else(|e| panic!("{e}"));
+    // Each frame's surface pixels, from the static scene of that frame's camera.
+    let still: Vec<usize> = (0..2)
+        .map(|t| {
+            let mut s = scene_in(TURNING, &dir);
+            s.camera = scene.camera.at(t);
+            assert!(s.holds_still());
+            let o = CompareOptions { out: Some(dir.join(format!("still{t}"))), cache: Some(dir.join(format!("cache{t}"))), ..opts.clone() };
+            compare(&s, &o).unwrap_or_else(|e| panic!("{e}")).surface_pixels
+        })
+        .collect();
+    assert!(still[0] > 0 && still[1] > 0 && still[0] != still[1], "{still:?}");
+    assert_eq!(moving.surface_pixels, (still[0] + still[1]) / 2);
+    // Over frame 0's pixels, frame 1 would compare sky with the same sky: a ratio of exactly 1.
+    let frames = &moving.variants[0].runs[0].per_frame;
+    assert!(
+        frames.iter().all(|f| f.brightness.is_finite() && f.brightness != 1.0),
+        "{:?}",
+        frames.iter().map(|f| f.brightness).collect::<Vec<_>>()
+    );
+    // An external reference poses its masks per frame as the rendered one records them.
+    let pattern = external_copy(&moving, &dir);
+    let external =
+        compare(&scene, &CompareOptions { out: Some(dir.join("external")), reference_frames: Some(pattern), cache: None, ..opts })
+            .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(external.surface_pixels, moving.surface_pixels);
+    for (a, b) in external.variants[0].runs[0].per_frame.iter().zip(frames) {
+        assert!((a.brightness - b.brightness).abs() <= 1e-9 * b.brightness.abs(), "{} vs {}", a.brightness, b.brightness);
+    }
+}

@@ -84,7 +84,7 @@ pub(super) fn score(
             rmse: err.map(|e| e.rmse),
             rel_mse: err.map(|e| e.rel_mse),
             e: None,
-            brightness: brightness(&xs[0], &refs[0], Some(&truth.mask)),
+            brightness: brightness(&xs[0], &refs[0], Some(truth.mask(t))),
         });
         thumbs.push(crate::scoring::Thumb::of(t, &texels, w, h, look.exposure, look.tone_map));
         if shown.contains(&t) {

@@ -105,7 +105,7 @@ fn noise_unknown(scene: &Scene, params: &ReferenceParams, truth: &GroundTruth) -
             params.config.spp
         ));
     }
-    let surface = truth.mask.iter().any(|&m| m);
+    let surface = truth.masks.iter().flatten().any(|&m| m);
     let zero: Vec<usize> = truth.noise.iter().enumerate().filter(|(_, n)| n.rmse == [0.0; 2]).map(|(t, _)| t).collect();
     (surface && !zero.is_empty()).then(|| {
         format!(
@@ -125,7 +125,7 @@ fn noise_unknown(scene: &Scene, params: &ReferenceParams, truth: &GroundTruth) -
 pub(super) fn external_reference(scene: &Scene, pattern: &str, shown: &[u32]) -> Result<(Arc<GroundTruth>, ReferenceSummary)> {
     let (w, h) = (scene.camera.width as usize, scene.camera.height as usize);
     let look = Look::of(scene);
-    let mut truth = GroundTruth { mask: surface_mask(scene)?, ..Default::default() };
+    let mut truth = GroundTruth { masks: surface_masks(scene)?, ..Default::default() };
     let files = read_frames(scene, pattern, "--reference-frames", "reference frame", |t, texels| {
         truth.intensities.push(look.both(&texels));
         truth.thumbs.push(crate::scoring::Thumb::of(t, &texels, w, h, look.exposure, look.tone_map));
@@ -194,25 +194,41 @@ pub(super) fn read_frames(
     Ok(files)
 }
 
-/// The pixels whose primary ray hits the scene's geometry (as a reference run records
-/// them): the setup systems that make the G-buffer, run on their own.
-fn surface_mask(scene: &Scene) -> Result<Vec<bool>> {
+/// The pixels whose primary ray hits the scene's geometry, as a reference run records
+/// them: the setup systems that make the G-buffer, run on their own; once when the scene
+/// holds still, else per frame with the camera and the moving meshes posed for it.
+fn surface_masks(scene: &Scene) -> Result<Vec<Vec<bool>>> {
     let n = scene.camera.width as usize * scene.camera.height as usize;
     if scene.geometry.is_empty() {
-        return Ok(vec![false; n]);
+        return Ok(vec![vec![false; n]]);
     }
+    let mut s = scene.clone();
+    s.run.frames = 0..scene.frame_count;
     let mut world = hecs::World::new();
-    let mut res = Resources::new(Arc::new(scene.clone()), std::env::temp_dir());
-    let mut systems: Vec<Box<dyn System>> = vec![
-        Box::new(crate::systems::geometry::LoadGeometry),
-        Box::new(crate::systems::shading::BuildBvh),
-        Box::new(crate::systems::shading::TracePrimary),
-    ];
-    for s in &mut systems {
-        s.run(&mut world, &mut res)?;
+    let mut res = Resources::new(Arc::new(s), std::env::temp_dir());
+    crate::systems::geometry::LoadGeometry.run(&mut world, &mut res)?;
+    let frames = if scene.holds_still() { 1 } else { scene.frame_count.max(1) };
+    let mut masks = Vec::with_capacity(frames as usize);
+    for t in 0..frames {
+        res.frame = t;
+        let mut systems: Vec<Box<dyn System>> = Vec::new();
+        if scene.camera_moves() {
+            systems.push(Box::new(crate::systems::camera::PoseCamera));
+        }
+        if !scene.moving_geometry().is_empty() {
+            systems.push(Box::new(crate::systems::geometry::PoseMeshes));
+        }
+        if t == 0 || !scene.moving_geometry().is_empty() {
+            systems.push(Box::new(crate::systems::shading::BuildBvh));
+        }
+        systems.push(Box::new(crate::systems::shading::TracePrimary));
+        for sys in &mut systems {
+            sys.run(&mut world, &mut res)?;
+        }
+        let g = res.gbuffer.as_ref().ok_or_else(|| fail("the primary rays made no G-buffer"))?;
+        masks.push(g.surface_pixels());
     }
-    let g = res.gbuffer.as_ref().ok_or_else(|| fail("the primary rays made no G-buffer"))?;
-    Ok(g.surface_pixels())
+    Ok(masks)
 }
 
 /// The text whose hash names a reference: everything that changes its pixels.

@@ -1,6 +1,6 @@
 //! `measure` — scores each rendered frame against the reference in `res.truth` as it is
 //! rendered, in memory: RMSE and relMSE of both intensities, E(t) of the pair it closes,
-//! and the brightness ratio over the pixels that see geometry ([`FrameScore`], appended to
+//! and the brightness ratio over the pixels that see geometry in that frame ([`FrameScore`], appended to
 //! `res.scores`). The definitions are those of the family's module doc.
 
 use super::{brightness, inconsistency, FrameError, Look};
@@ -60,7 +60,7 @@ impl System for Measure {
             rmse: err.map(|e| e.rmse),
             rel_mse: err.map(|e| e.rel_mse),
             e: None,
-            brightness: brightness(&x[0], &refs[0], Some(&truth.mask)),
+            brightness: brightness(&x[0], &refs[0], Some(truth.mask(t))),
         });
         let (w, h) = (res.camera.width as usize, res.camera.height as usize);
         res.score_thumbs.push(Thumb::of(t, &res.framebuffer, w, h, self.look.exposure, self.look.tone_map));

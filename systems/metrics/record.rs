@@ -1,5 +1,5 @@
 //! `record_reference` — keeps each frame of a ground-truth run as the reference that
-//! `measure` scores methods against: its two intensities, the pixels that see geometry,
+//! `measure` scores methods against: its two intensities, the pixels that see geometry (per frame when the scene moves),
 //! its own noise, and the preview frames' images ([`GroundTruth`], in `res.truth`).
 //!
 //! The noise comes from the shader's half-sample difference `D` (`res.half_diff`): with
@@ -21,6 +21,8 @@ use std::sync::Arc;
 pub struct RecordReference {
     look: Look,
     previews: Vec<u32>,
+    /// True when what a pixel sees changes over the frames: a mask is then kept per frame.
+    moving: bool,
     /// The previous frame's `d`, for the noise floor of E.
     prev_d: Option<[Vec<f32>; 2]>,
 }
@@ -28,7 +30,7 @@ pub struct RecordReference {
 impl RecordReference {
     /// The system for a ground-truth run of `scene`, keeping the images of `previews`.
     pub fn new(scene: &Scene, previews: Vec<u32>) -> Self {
-        RecordReference { look: Look::of(scene), previews, prev_d: None }
+        RecordReference { look: Look::of(scene), previews, moving: !scene.holds_still(), prev_d: None }
     }
 }
 
@@ -53,14 +55,15 @@ impl System for RecordReference {
             .take()
             .ok_or_else(|| fail("the shader gave no half-sample difference (ground truth must estimate its own noise)"))?;
         let n = res.framebuffer.len();
+        // A still scene's mask holds for every frame; a moving one's for its own frame only.
         let mask: Option<Vec<bool>> =
-            (t == res.frames.start).then(|| res.gbuffer.as_ref().map(|g| g.surface_pixels()).unwrap_or(vec![false; n]));
+            (t == res.frames.start || self.moving).then(|| res.gbuffer.as_ref().map(|g| g.surface_pixels()).unwrap_or(vec![false; n]));
         let truth = Arc::make_mut(res.truth.get_or_insert_with(Default::default));
         if truth.intensities.len() != t as usize {
             return Err(fail("the reference must be rendered from frame 0, in order"));
         }
         if let Some(mask) = mask {
-            truth.mask = mask;
+            truth.masks.push(mask);
         }
         let mean = &res.framebuffer;
         let a: Vec<Vec3> = mean.iter().zip(&diff).map(|(f, d)| *f + *d).collect();
