@@ -73,8 +73,10 @@ pub type Progress = Arc<dyn Fn(&str) + Send + Sync>;
 impl Resources {
     /// Resources for `scene`, writing to `out_dir`, rendering the scene's frames.
     pub fn new(scene: Arc<Scene>, out_dir: PathBuf) -> Resources {
-        // A moving camera starts at the first rendered frame (`pose_camera` moves it on).
-        let camera = Camera::new(&scene.camera.at(scene.run.frames.start));
+        // A moving camera starts at the first rendered frame (`pose_camera` moves it on); one
+        // whose keys are all equal is posed at frame 0, the same in every shard.
+        let t = if scene.camera_moves() { scene.run.frames.start } else { 0 };
+        let camera = Camera::new(&scene.camera.at(t));
         Resources {
             camera,
             frame_count: scene.frame_count,

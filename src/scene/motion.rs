@@ -7,8 +7,9 @@
 //! (`Linear`) or a Catmull-Rom spline (`CatmullRom`: the cubic Hermite through the keys with
 //! tangents `(v[i+1] − v[i−1]) / (t[i+1] − t[i−1])`, one-sided at the ends, so keys that
 //! are unevenly spaced in frames still move smoothly). At a key's frame the pose is the
-//! key's values exactly, so a moving scene at a key frame renders as the static scene of
-//! that key.
+//! key's values exactly: the camera is then the static camera of those values, and a mesh
+//! its rest mesh under that key's transform (with a non-zero pivot, not necessarily the
+//! bits of the same mesh written with moved fields, which round differently).
 //!
 //! ```ron
 //! camera: (eye: (15, 5.5, 19), target: (0, 3.5, 0), fov_y: 42, width: 128, height: 128,
@@ -153,8 +154,15 @@ pub fn interpolate<const N: usize>(frames: &[u32], values: &[[f32; N]], how: Key
                 (values[hi][c] - values[lo][c]) / (frames[hi] - frames[lo]) as f32
             };
             let (s2, s3) = (s * s, s * s * s);
-            let (h00, h10, h01, h11) = (2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2);
-            std::array::from_fn(|c| h00 * values[a][c] + h10 * h * tangent(a, c) + h01 * values[b][c] + h11 * h * tangent(b, c))
+            let (h10, h01, h11) = (s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2);
+            // The Hermite form with h00 = 1 − h01 folded in, as a difference from key a:
+            // equal keys (zero tangents) then give key a's value exactly at every frame
+            // (`h00·v + h01·v` is not `v` in f32), so a motion that does not move poses
+            // the same in every shard.
+            std::array::from_fn(|c| {
+                let (va, vb) = (values[a][c], values[b][c]);
+                va + h01 * (vb - va) + h * (h10 * tangent(a, c) + h11 * tangent(b, c))
+            })
         }
     }
 }
