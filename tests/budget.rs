@@ -180,3 +180,31 @@ fn the_ray_estimate_is_within_a_tenth_of_the_counted_rays() {
     let unknown = dibl_ecs::budget::estimate_rays(&scene).unwrap();
     assert!(unknown.rays.is_none() && unknown.how.contains("lifetimes"), "{unknown:?}");
 }
+
+#[test]
+fn the_estimate_is_within_a_quarter_of_the_measured_peak_when_a_big_mesh_moves() {
+    // A half-million-triangle sphere sliding over two frames: posed from its mesh at rest
+    // and its BVH rebuilt each frame, against the same sphere held still.
+    let dir = temp_dir("budget-moving");
+    for (name, motion) in [("still", ""), ("moving", ", motion: (keys: [(frame: 0), (frame: 1, translate: (0.5, 0.0, 0.0))])")] {
+        let text = format!(
+            r#"Scene(name: "{name}", camera: (eye: (0.0, 0.0, 5.0), target: (0.0, 0.0, 0.0), fov_y: 45.0, width: 16, height: 16),
+  geometry: [ Sphere(center: (0.0, 0.0, 0.0), radius: 1.0, albedo: (0.5, 0.5, 0.5), segments: 512{motion}) ],
+  environment: Constant(radiance: (1.0, 1.0, 1.0), frames: 2),
+  output: (formats: [Exr]),
+  schedule: (seed: 1, sampler: Importance(samples: 16), clusterer: PerFrame))"#
+        );
+        let path = dir.join(format!("{name}.ron"));
+        std::fs::write(&path, text).unwrap();
+        let scene = dibl_ecs::scene::Scene::load(&path).unwrap();
+        assert_eq!(scene.holds_still(), name == "still");
+        let estimate = dibl_ecs::budget::Estimate::of(&scene).total() as f64;
+        let out = dir.join(format!("out-{name}"));
+        let run = run(&["play", path.to_str().unwrap(), "--out", out.to_str().unwrap()], &[]);
+        assert_eq!(run.status.code(), Some(0), "{}", String::from_utf8_lossy(&run.stderr));
+        let measured = peak(&run) as f64;
+        let ratio = estimate / measured;
+        eprintln!("{name}: estimate {:.1} MiB, measured {:.1} MiB ({ratio:.2})", estimate / 1048576.0, measured / 1048576.0);
+        assert!((0.75..=1.25).contains(&ratio), "{name}: estimate {estimate} against a measured peak of {measured}");
+    }
+}

@@ -35,6 +35,11 @@ pub const RUNTIME_BYTES: u64 = 8 << 20;
 /// (413 MiB peak).
 pub const BVH_BYTES_PER_TRIANGLE: u64 = 400;
 
+/// Peak bytes per triangle of a moving mesh beyond [`BVH_BYTES_PER_TRIANGLE`]: the mesh
+/// at rest that every frame is posed from, and the last frame's posed mesh while the next
+/// is made (corners, albedo and corner normals, 84 bytes each).
+pub const MOVING_BYTES_PER_TRIANGLE: u64 = 2 * 84;
+
 /// One term of the estimate.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Term {
@@ -100,6 +105,13 @@ impl Estimate {
                 bytes: f * 2 * pixels * 4,
                 field: "camera.width/height",
             });
+            // The pixels that see geometry: one mask per frame when the scene moves.
+            let m = if scene.holds_still() { 1 } else { f };
+            terms.push(Term {
+                what: format!("the reference's surface masks ({m} of {w}×{h} bool)"),
+                bytes: m * pixels,
+                field: "camera.width/height",
+            });
             // Every frame shrunk for compare's animation: the reference's and this run's.
             let (tw, th) = crate::scoring::Thumb::size(w as usize, h as usize);
             terms.push(Term {
@@ -124,6 +136,14 @@ impl Estimate {
                 bytes: tris * BVH_BYTES_PER_TRIANGLE,
                 field: "geometry",
             });
+            let moving: u64 = scene.moving_geometry().iter().map(|&k| triangles(&scene.geometry[k], &scene.assets)).sum();
+            if moving > 0 {
+                terms.push(Term {
+                    what: format!("moving meshes at rest and posed ({moving} triangles)"),
+                    bytes: moving * MOVING_BYTES_PER_TRIANGLE,
+                    field: "geometry[k].motion",
+                });
+            }
         }
         if let Some((texels, source)) = texels(&scene.environment, &scene.assets) {
             terms.push(Term {

@@ -32,6 +32,9 @@ impl System for BuildBvh {
         let mut meshes: Vec<(u32, Arc<crate::geometry::Mesh>)> =
             world.query::<&MeshInstance>().iter().map(|m| (m.index, m.mesh.clone())).collect();
         meshes.sort_by_key(|m| m.0);
+        // Rebuilt per frame when geometry moves: the last frame's BVH goes first, so that
+        // two are never held at once.
+        res.accel = None;
         res.accel = Accel::build(meshes.iter().map(|m| m.1.as_ref()));
         // The scene's triangles, not the BVH's references (a split triangle has several).
         res.stats.triangles = if res.accel.is_some() { meshes.iter().map(|m| m.1.len() as u64).sum() } else { 0 };
