@@ -229,7 +229,7 @@ fn the_white_furnace_holds_while_camera_and_sphere_move() {
         let mean = sphere.iter().sum::<f64>() / sphere.len() as f64;
         assert!((mean - 0.5).abs() < 0.01, "frame {t}: mean of the sphere's pixels {mean}, not albedo × L = 0.5");
         let worst = sphere.iter().map(|x| (x - 0.5).abs()).fold(0.0, f64::max);
-        assert!(worst < 0.1, "frame {t}: a pixel strays {worst} from 0.5 (self-shadowing of a convex object, or a stale BVH)");
+        assert!(worst < 0.1, "frame {t}: a pixel strays {worst} from 0.5 (self-shadowing of a convex object)");
         hits_per_frame.push(sphere.len());
     }
     assert!(hits_per_frame.windows(2).any(|w| w[0] != w[1]), "the sphere grows on screen: {hits_per_frame:?}");
@@ -303,4 +303,137 @@ fn a_camera_without_moving_keys_renders_the_static_cameras_bytes() {
         outputs.push((0..3).map(|t| std::fs::read(out.join(format!("frames/{t:04}.exr"))).unwrap()).collect::<Vec<_>>());
     }
     assert!(outputs[0] == outputs[1] && outputs[1] == outputs[2]);
+}
+
+#[test]
+fn catmull_rom_keys_that_do_not_move_pose_the_same_in_every_shard() {
+    // Equal Catmull-Rom keys, for a mesh and for the camera: not moving, so posed once at
+    // the shard's start; every shard must hold the pose the full run holds.
+    let text = r#"Scene(name: "cr-still",
+        camera: (eye: (6.0, 3.0, 6.0), target: (0.0, 0.5, 0.0), fov_y: 40.0, width: 40, height: 30,
+            motion: (interpolation: CatmullRom, keys: [(frame: 0, eye: (6.1, 3.3, 5.7)), (frame: 5, eye: (6.1, 3.3, 5.7))])),
+        geometry: [
+            Plane(center: (0.0, 0.0, 0.0), normal: (0.0, 1.0, 0.0), size: 20.0, albedo: (0.5, 0.5, 0.5)),
+            Box(min: (-1.0, 0.0, -1.0), max: (1.0, 1.5, 1.0), albedo: (0.7, 0.3, 0.2),
+                motion: (interpolation: CatmullRom, keys: [(frame: 0, translate: (3.0, 0.0, 0.0), rotate: (0.0, 15.0, 0.0), scale: 0.7),
+                    (frame: 5, translate: (3.0, 0.0, 0.0), rotate: (0.0, 15.0, 0.0), scale: 0.7)])),
+        ],
+        environment: SunSky(width: 64, height: 32, frames: 6, sun_path: [(90.0, 25.0), (200.0, 45.0)]),
+        output: (exposure: -3.0, formats: [Exr]),
+        schedule: (seed: 2, sampler: Importance(samples: 32), clusterer: KMeans(k: 12)))"#;
+    let dir = temp_dir("motion-cr-still");
+    let scene = dir.join("still.ron");
+    std::fs::write(&scene, text).unwrap();
+    let s = Scene::load(&scene).unwrap();
+    assert!(s.holds_still(), "equal keys do not move");
+    let full = dir.join("full");
+    play(&scene, &full, &[], "2");
+    let lights = full.join("lights.ron");
+    let shards = dir.join("shards");
+    for range in ["0..1", "1..2", "2..6"] {
+        play(&scene, &shards, &["--lights", lights.to_str().unwrap(), "--frames", range], "2");
+    }
+    for t in 0..6 {
+        let name = format!("frames/{t:04}.exr");
+        assert!(std::fs::read(full.join(&name)).unwrap() == std::fs::read(shards.join(&name)).unwrap(), "{name}: the shard differs");
+    }
+    // And the pose itself is the keys' value, exactly, at every frame.
+    for t in 0..6 {
+        assert_eq!(s.camera.at(t).eye, [6.1, 3.3, 5.7], "frame {t}");
+    }
+}
+
+#[test]
+fn triangles_moved_or_placed_beyond_reach_exit_2_naming_the_entry_or_key() {
+    // Finite but huge: the BVH builder's extents would overflow f32 (it panicked before).
+    let dir = temp_dir("motion-reach");
+    let base = |extra: &str, box_motion: &str| {
+        format!(
+            r#"Scene(name: "far",
+            camera: (eye: (0.0, 0.0, 5.0), target: (0.0, 0.0, 0.0), fov_y: 40.0, width: 8, height: 8),
+            geometry: [ Plane(center: (0.0, -1.0, 0.0), normal: (0.0, 1.0, 0.0), size: 10.0, albedo: (0.5, 0.5, 0.5)),
+                Box(min: (-1.0, -1.0, -1.0), max: (1.0, 1.0, 1.0), albedo: (0.5, 0.5, 0.5){box_motion}){extra} ],
+            environment: Constant(radiance: (1.0, 1.0, 1.0), frames: 8),
+            output: (formats: [Exr]),
+            schedule: (sampler: Importance(samples: 4), clusterer: PerFrame))"#
+        )
+    };
+    let cases = [
+        (base("", ", motion: (keys: [(frame: 0), (frame: 4, translate: (3e38, 0.0, 0.0))])"), "geometry[1].motion.keys[1]", "at frame 1"),
+        (base("", ", motion: (keys: [(frame: 0), (frame: 7, scale: 1e30)])"), "geometry[1].motion.keys[1]", "at frame"),
+        (
+            base("", ", motion: (pivot: (1e19, 0.0, 0.0), keys: [(frame: 0, rotate: (0.0, 90.0, 0.0))])"),
+            "geometry[1].motion.keys[0]",
+            "at frame 0",
+        ),
+        (
+            base(", Quad(corner: (3e38, 0.0, 0.0), edge_u: (0.0, 1.0, 0.0), edge_v: (0.0, 0.0, 1.0), albedo: (0.5, 0.5, 0.5))", ""),
+            "geometry[2]",
+            "within ±1e18",
+        ),
+    ];
+    for (k, (text, field, words)) in cases.iter().enumerate() {
+        let scene = dir.join(format!("far{k}.ron"));
+        std::fs::write(&scene, text).unwrap();
+        let out = dir.join(format!("out{k}"));
+        let r = dibl(&["play", scene.to_str().unwrap(), "--out", out.to_str().unwrap()], "1");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "case {k}: {err}");
+        assert!(err.contains(&format!("`{field}`")) && err.contains(words), "case {k}: wanted `{field}` and `{words}` in: {err}");
+        assert!(!out.join("frames").exists(), "case {k}: wrote frames");
+    }
+}
+
+#[test]
+fn a_rotated_smooth_obj_shades_with_its_rotated_normals() {
+    // A quad with tilted vertex normals, turned 90° about y by its motion, against the same
+    // quad with corners and normals turned by hand in the file; and against one whose
+    // normals were left unturned, which must look different (so the test can fail).
+    let dir = temp_dir("motion-smooth");
+    let corners = [[-1.0f32, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]];
+    let normals = [[-0.6f32, -0.3, 1.0], [0.6, -0.3, 1.0], [0.6, 0.3, 1.0], [-0.6, 0.3, 1.0]];
+    let obj = |ps: &[[f32; 3]], ns: &[[f32; 3]]| {
+        let mut s = String::new();
+        for p in ps {
+            s += &format!("v {:?} {:?} {:?}\n", p[0], p[1], p[2]);
+        }
+        for n in ns {
+            s += &format!("vn {:?} {:?} {:?}\n", n[0], n[1], n[2]);
+        }
+        s + "f 1//1 2//2 3//3\nf 1//1 3//3 4//4\n"
+    };
+    let scene_text = |file: &str, motion: &str| {
+        format!(
+            r#"Scene(name: "smooth",
+            camera: (eye: (5.0, 0.5, 0.3), target: (0.0, 0.0, 0.0), fov_y: 40.0, width: 32, height: 32),
+            geometry: [ Obj(path: "{file}", smooth: true, albedo: Some((0.8, 0.8, 0.8)){motion}) ],
+            environment: SunSky(width: 64, height: 32, frames: 1, sun_path: [(60.0, 30.0)]),
+            output: (formats: [Exr]),
+            schedule: (seed: 3, sampler: Importance(samples: 64), clusterer: PerFrame))"#
+        )
+    };
+    std::fs::write(dir.join("quad.obj"), obj(&corners, &normals)).unwrap();
+    let moving = dir.join("moving.ron");
+    std::fs::write(&moving, scene_text("quad.obj", ", motion: (keys: [(frame: 0, rotate: (0.0, 90.0, 0.0))])")).unwrap();
+    let s = Scene::load(&moving).unwrap();
+    let t = s.geometry[0].motion().unwrap().at(0);
+    let turned: Vec<[f32; 3]> = corners.iter().map(|p| t.point(Vec3::from(*p)).to_array()).collect();
+    let turned_n: Vec<[f32; 3]> = normals.iter().map(|n| t.normal(Vec3::from(*n).normalize()).to_array()).collect();
+    std::fs::write(dir.join("turned.obj"), obj(&turned, &turned_n)).unwrap();
+    std::fs::write(dir.join("stale.obj"), obj(&turned, &normals)).unwrap();
+    let mut images = Vec::new();
+    for (name, file, motion) in [("moving", "quad.obj", true), ("turned", "turned.obj", false), ("stale", "stale.obj", false)] {
+        let path = dir.join(format!("{name}.ron"));
+        if !motion {
+            std::fs::write(&path, scene_text(file, "")).unwrap();
+        }
+        let out = dir.join(format!("out-{name}"));
+        play(&path, &out, &[], "2");
+        images.push(frame(&out, 0).0);
+    }
+    let diff = |a: &[Vec3], b: &[Vec3]| a.iter().zip(b).map(|(x, y)| (*x - *y).abs().max_element() as f64).sum::<f64>() / a.len() as f64;
+    let mean = images[1].iter().map(|c| c.y as f64).sum::<f64>() / images[1].len() as f64;
+    let (same, stale) = (diff(&images[0], &images[1]), diff(&images[1], &images[2]));
+    assert!(same <= 1e-4 * mean, "the moved quad differs from the hand-turned one by {same} (mean {mean})");
+    assert!(stale > 0.02 * mean, "unturned normals should shade differently: {stale} (mean {mean})");
 }

@@ -46,6 +46,15 @@ impl RayEstimate {
         RayEstimate { rays: Some(rays.round() as u64), how }
     }
 
+    /// Says that the probe saw the first rendered frame only, when the scene moves (later
+    /// frames' poses see other surfaces).
+    fn probed(mut self, scene: &Scene) -> RayEstimate {
+        if !scene.holds_still() {
+            self.how.push_str("; probed at the first rendered frame's camera and poses only");
+        }
+        self
+    }
+
     /// One line for the plan.
     pub fn describe(&self) -> String {
         match self.rays {
@@ -176,7 +185,8 @@ pub fn estimate_rays(scene: &Scene) -> Result<RayEstimate> {
                 env + cos,
                 dirs.len()
             ),
-        ));
+        )
+        .probed(scene));
     }
     let probe_dirs: Vec<Vec3A> = samples.iter().step_by(step).map(|s| Vec3A::from(s.dir)).collect();
     let mean = |lit_box: bool| probe_dirs.iter().map(|&d| cost(&blocks, accel, d, lit_box) as f64).sum::<f64>() / probe_dirs.len() as f64;
@@ -187,11 +197,13 @@ pub fn estimate_rays(scene: &Scene) -> Result<RayEstimate> {
         return Ok(RayEstimate::known(
             lights * mean(true),
             format!("{lights:.0} lights, each traced once at birth; rays per light from {} sampled directions", probe_dirs.len()),
-        ));
+        )
+        .probed(scene));
     }
     let per_frame = scene.schedule.clusterer().lights_made(1, sampler_n, kept);
     Ok(RayEstimate::known(
         per_frame * rendered * mean(false),
         format!("{per_frame:.1} lights per frame over {rendered} frames; rays per light from {} sampled directions", probe_dirs.len()),
-    ))
+    )
+    .probed(scene))
 }

@@ -75,6 +75,37 @@ impl Mesh {
     }
 }
 
+/// The largest coordinate (scene units) a triangle corner may have, in every frame: the
+/// BVH builder squares extents (surface areas), and 1e18² stays far inside f32's range
+/// (3.4e38), where 3e38 would overflow it.
+pub const MAX_COORDINATE: f32 = 1e18;
+
+/// The largest |coordinate| of `mesh` moved by `t` (by `t` = identity when `None`): that of
+/// the corners of its bounding box moved by `t`, since a rigid motion maps the box onto a
+/// convex set holding the moved mesh. NaN when a coordinate is not finite; 0 when empty.
+pub fn reach(mesh: &Mesh, t: Option<&RigidTransform>) -> f32 {
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for p in mesh.triangles.iter().flatten() {
+        if !p.is_finite() {
+            return f32::NAN;
+        }
+        (lo, hi) = (lo.min(*p), hi.max(*p));
+    }
+    if mesh.is_empty() {
+        return 0.0;
+    }
+    let mut reach = 0.0f32;
+    for k in 0..8 {
+        let c = Vec3::new(if k & 1 == 0 { lo.x } else { hi.x }, if k & 2 == 0 { lo.y } else { hi.y }, if k & 4 == 0 { lo.z } else { hi.z });
+        let c = t.map_or(c, |t| t.point(c));
+        if !c.is_finite() {
+            return f32::NAN;
+        }
+        reach = reach.max(c.abs().max_element());
+    }
+    reach
+}
+
 /// `mesh` moved by a rigid transform: corners by [`RigidTransform::point`], shading
 /// normals by its rotation; triangles that rounding made degenerate are dropped (as on load).
 pub fn transformed(mesh: &Mesh, t: &RigidTransform) -> Mesh {

@@ -392,7 +392,10 @@ fn camera_motion(field: &str, base: &CameraConfig, m: &CameraMotion, frames: u32
         let (k, at) = at_frame(&keys, t);
         let key = format!("{field}.keys[{k}]");
         if !(fwd.length_squared() > 0.0 && fwd.length_squared().is_finite()) {
-            return fail(format!("{key}.target"), format!("{at} the target {:?} is the eye {:?}: no view direction", c.target, c.eye));
+            return fail(
+                format!("{key}.target"),
+                format!("{at} the target {:?} does not differ from the eye {:?} by a finite distance: no view direction", c.target, c.eye),
+            );
         }
         if !(up.length_squared() > 0.0 && up.is_finite()) || fwd.normalize().cross(up.normalize()).length() < 1e-6 {
             return fail(

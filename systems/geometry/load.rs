@@ -6,7 +6,7 @@ use crate::components::{MeshInstance, RestMesh};
 use crate::geometry;
 use crate::resources::Resources;
 use crate::schedule::{Role, System};
-use crate::Result;
+use crate::{Error, Result};
 use hecs::World;
 use std::sync::Arc;
 
@@ -42,22 +42,24 @@ impl System for LoadGeometry {
         }
         for (k, g) in scene.geometry.iter().enumerate() {
             let (rest, d) = geometry::load(g, &scene.assets)?;
-            triangles += rest.len();
-            dropped += d;
-            let index = k as u32;
-            match g.motion() {
-                None => {
-                    world.spawn((MeshInstance { index, mesh: Arc::new(rest) },));
-                }
+            within_reach(&scene, k, &rest)?;
+            let (index, unmoved) = (k as u32, rest.len());
+            let (mesh, rest) = match g.motion() {
+                None => (Arc::new(rest), None),
                 Some(m) => {
-                    let mesh = Arc::new(geometry::transformed(&rest, &m.at(res.frames.start)));
-                    if g.moves() {
-                        world.spawn((MeshInstance { index, mesh }, RestMesh(Arc::new(rest))));
-                    } else {
-                        world.spawn((MeshInstance { index, mesh },));
-                    }
+                    // A motion whose keys are all equal is posed at frame 0, whatever frame
+                    // a shard starts at: every shard then holds the same mesh.
+                    let t = if g.moves() { res.frames.start } else { 0 };
+                    (Arc::new(geometry::transformed(&rest, &m.at(t))), g.moves().then(|| RestMesh(Arc::new(rest))))
                 }
-            }
+            };
+            // The posed mesh's counts: posing can make a sliver degenerate (dropped).
+            triangles += mesh.len();
+            dropped += d + (unmoved - mesh.len());
+            match rest {
+                Some(rest) => world.spawn((MeshInstance { index, mesh }, rest)),
+                None => world.spawn((MeshInstance { index, mesh },)),
+            };
         }
         res.reports.insert(
             self.name().into(),
@@ -65,4 +67,39 @@ impl System for LoadGeometry {
         );
         Ok(())
     }
+}
+
+/// Refuse an entry whose triangles leave ±[`geometry::MAX_COORDINATE`] in some frame (the
+/// BVH builder's arithmetic would overflow), naming the entry, or the motion key that takes
+/// it there.
+fn within_reach(scene: &crate::scene::Scene, k: usize, rest: &geometry::Mesh) -> Result<()> {
+    let max = geometry::MAX_COORDINATE;
+    let beyond = |r: f32| !(r <= max);
+    let Some(m) = scene.geometry[k].motion() else {
+        let r = geometry::reach(rest, None);
+        if beyond(r) {
+            return Err(Error::value(
+                &scene.path,
+                format!("geometry[{k}]"),
+                format!("its triangles reach a coordinate of {r:e}: every coordinate must be within ±{max:e}"),
+            ));
+        }
+        return Ok(());
+    };
+    let keys = m.frames();
+    for t in 0..scene.frame_count {
+        let r = geometry::reach(rest, Some(&m.at(t)));
+        if beyond(r) {
+            let (j, between) = crate::scene::motion::segment(&keys, t);
+            let key = between.unwrap_or(j);
+            return Err(Error::value(
+                &scene.path,
+                format!("geometry[{k}].motion.keys[{key}]"),
+                format!(
+                    "at frame {t} the moved triangles reach a coordinate of {r:e}: every coordinate must be within ±{max:e} in every frame"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
