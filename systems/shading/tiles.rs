@@ -189,6 +189,8 @@ pub struct LightSum {
     /// Keep the exact sum between frames (off: every frame from zero).
     keep: bool,
     geometry: Option<BlockGeometry>,
+    /// The G-buffer generation `geometry` and the exact sum were made for.
+    generation: u64,
     /// Per block, the exact sums (units of `quantum`) of the lights in `holds`.
     fixed: Vec<[[f64; LANES]; 3]>,
     quantum: f64,
@@ -207,6 +209,7 @@ impl Default for LightSum {
         LightSum {
             keep: true,
             geometry: None,
+            generation: 0,
             fixed: Vec::new(),
             quantum: 0.0,
             holds: BTreeMap::new(),
@@ -243,8 +246,10 @@ impl LightSum {
     ) -> Result<u64> {
         let (w, h) = (gbuffer.width, gbuffer.height);
         let blocks = VisibilityCache::words(w, h);
-        if self.geometry.as_ref().is_none_or(|g| g.normals.len() != blocks) {
+        // New primary hits (a moving camera or mesh) make the per-sample state stale.
+        if self.geometry.as_ref().is_none_or(|g| g.normals.len() != blocks) || self.generation != gbuffer.generation {
             self.geometry = Some(BlockGeometry::of(gbuffer));
+            self.generation = gbuffer.generation;
             self.holds.clear();
             self.fixed = try_blocks(blocks, [[0.0; LANES]; 3])?;
             self.shaded = try_blocks(blocks, [Vec3::ZERO; LANES])?;
