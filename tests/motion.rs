@@ -7,11 +7,23 @@ use crate::common::temp_dir;
 use dibl_ecs::camera::Camera;
 use dibl_ecs::scene::{parse_ron, to_ron, Assets, Scene, SceneFile, TransformKey};
 use glam::Vec3;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn dibl(args: &[&str], threads: &str) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_dibl-ecs")).args(args).env("RAYON_NUM_THREADS", threads).output().unwrap()
+}
+
+/// Play the scene `text` (written to `dir/<name>.ron`, output to `dir/<name>-out`) and
+/// assert it is refused with exit 2; its stderr and output folder.
+fn play_refused(dir: &Path, name: &str, text: &str) -> (String, PathBuf) {
+    let scene = dir.join(format!("{name}.ron"));
+    std::fs::write(&scene, text).unwrap();
+    let out = dir.join(format!("{name}-out"));
+    let r = dibl(&["play", scene.to_str().unwrap(), "--out", out.to_str().unwrap()], "1");
+    let err = String::from_utf8_lossy(&r.stderr).into_owned();
+    assert_eq!(r.status.code(), Some(2), "{name}: {err}");
+    (err, out)
 }
 
 fn play(scene: &Path, out: &Path, extra: &[&str], threads: &str) {
@@ -266,12 +278,7 @@ fn bad_keys_exit_2_naming_the_key_and_write_nothing() {
         (base(", motion: (keys: [(frame: 0, fov_y: 200.0)])", ""), "camera.motion.keys[0].fov_y", "(0, 180)"),
     ];
     for (k, (text, field, words)) in cases.iter().enumerate() {
-        let scene = dir.join(format!("bad{k}.ron"));
-        std::fs::write(&scene, text).unwrap();
-        let out = dir.join(format!("out{k}"));
-        let r = dibl(&["play", scene.to_str().unwrap(), "--out", out.to_str().unwrap()], "1");
-        let err = String::from_utf8_lossy(&r.stderr);
-        assert_eq!(r.status.code(), Some(2), "case {k}: {err}");
+        let (err, out) = play_refused(&dir, &format!("bad{k}"), text);
         assert!(err.contains(field) && err.contains(words), "case {k}: wanted `{field}` and `{words}` in: {err}");
         assert!(!out.exists(), "case {k}: wrote {}", out.display());
     }
@@ -373,12 +380,7 @@ fn triangles_moved_or_placed_beyond_reach_exit_2_naming_the_entry_or_key() {
         ),
     ];
     for (k, (text, field, words)) in cases.iter().enumerate() {
-        let scene = dir.join(format!("far{k}.ron"));
-        std::fs::write(&scene, text).unwrap();
-        let out = dir.join(format!("out{k}"));
-        let r = dibl(&["play", scene.to_str().unwrap(), "--out", out.to_str().unwrap()], "1");
-        let err = String::from_utf8_lossy(&r.stderr);
-        assert_eq!(r.status.code(), Some(2), "case {k}: {err}");
+        let (err, out) = play_refused(&dir, &format!("far{k}"), text);
         assert!(err.contains(&format!("`{field}`")) && err.contains(words), "case {k}: wanted `{field}` and `{words}` in: {err}");
         assert!(!out.join("frames").exists(), "case {k}: wrote frames");
     }
